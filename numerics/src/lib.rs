@@ -1,4 +1,5 @@
 pub mod beam;
 pub mod hex8;
 pub mod newmark;
+pub mod ordering;
 pub mod sparse;

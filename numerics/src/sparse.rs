@@ -20,6 +20,8 @@ pub enum SparseError {
     NotPositiveDefinite { what: &'static str, index: usize },
     #[error("sparse factorisation failed: {0}")]
     Factorisation(String),
+    #[error("the {what} factor needs {:.1} GB, {:.1} GB of memory are available: use a coarser mesh", *needed as f64 / 1e9, *available as f64 / 1e9)]
+    TooLarge { what: &'static str, needed: usize, available: usize },
     #[error("the system is factorised for dt = {factorised} s, asked to step {asked} s")]
     StepMismatch { factorised: f64, asked: f64 },
 }
@@ -71,6 +73,14 @@ impl Triplets {
     }
 }
 
+/// `MemAvailable` of /proc/meminfo, bytes (None where there is none).
+fn available_memory() -> Option<usize> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: usize = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
 /// `y = A x` (overwrite) or `y += A x`.
 pub fn mul(a: &Csc, x: &[f64], y: &mut [f64], accumulate: bool) {
     let accum = if accumulate { Accum::Add } else { Accum::Replace };
@@ -93,9 +103,34 @@ pub struct Cholesky {
 
 impl Cholesky {
     pub fn new(a: &Csc, what: &'static str) -> Result<Self, SparseError> {
+        Self::with_ordering(a, what, None)
+    }
+
+    /// Factorise with a given fill-reducing ordering (`order[new] = old`), or approximate
+    /// minimum degree.
+    pub fn with_ordering(a: &Csc, what: &'static str, order: Option<&[usize]>) -> Result<Self, SparseError> {
         let par = Par::Seq;
-        let symbolic = factorize_symbolic_cholesky(a.symbolic(), Side::Lower, SymmetricOrdering::Amd, Default::default())
+        let inverse: Vec<usize>;
+        let ordering = match order {
+            Some(fwd) => {
+                let mut inv = vec![0; fwd.len()];
+                for (new, &old) in fwd.iter().enumerate() {
+                    inv[old] = new;
+                }
+                inverse = inv;
+                SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(fwd, &inverse, fwd.len()))
+            }
+            None => SymmetricOrdering::Amd,
+        };
+        let symbolic = factorize_symbolic_cholesky(a.symbolic(), Side::Lower, ordering, Default::default())
             .map_err(|e| SparseError::Factorisation(format!("{e:?}")))?;
+        let bytes = 8 * symbolic.len_val();
+        if let Some(available) = available_memory() {
+            // Refuse rather than be killed by the kernel halfway through a study.
+            if bytes > available * 9 / 10 {
+                return Err(SparseError::TooLarge { what, needed: bytes, available });
+            }
+        }
         let mut values = vec![0.0; symbolic.len_val()];
         let mut mem = MemBuffer::new(
             symbolic
@@ -116,6 +151,16 @@ impl Cholesky {
     pub fn solve_in_place(&mut self, b: &mut [f64]) {
         let llt = LltRef::<usize, f64>::new(&self.symbolic, &self.values);
         llt.solve_in_place_with_conj(Conj::No, ColMut::from_slice_mut(b).as_mat_mut(), Par::Seq, MemStack::new(&mut self.mem));
+    }
+
+    /// Overwrite the `n x cols` column-major block `b` with `A⁻¹ b`.
+    pub fn solve_columns_in_place(&mut self, b: &mut [f64], cols: usize) {
+        let n = self.symbolic.nrows();
+        assert_eq!(b.len(), n * cols, "an n x cols block");
+        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(cols, Par::Seq));
+        let llt = LltRef::<usize, f64>::new(&self.symbolic, &self.values);
+        let block = faer::MatMut::from_column_major_slice_mut(b, n, cols);
+        llt.solve_in_place_with_conj(Conj::No, block, Par::Seq, MemStack::new(&mut mem));
     }
 
     /// Nonzeros of the factor (memory: 8 bytes each).
@@ -147,19 +192,26 @@ pub struct SparseNewmark {
     k_eff: Cholesky,
     /// Factorised on the first static solve.
     k_static: Option<Cholesky>,
+    ordering: Option<Vec<usize>>,
     rhs: Vec<f64>,
     tmp: Vec<f64>,
 }
 
 impl SparseNewmark {
     pub fn new(m: &Triplets, c: &Triplets, k: &Triplets, parameters: NewmarkParameters, dt: f64) -> Result<Self, SparseError> {
+        Self::with_ordering(m, c, k, parameters, dt, None)
+    }
+
+    /// With a fill-reducing ordering for both factors (`order[new] = old`; see
+    /// [`crate::ordering`]), or approximate minimum degree.
+    pub fn with_ordering(m: &Triplets, c: &Triplets, k: &Triplets, parameters: NewmarkParameters, dt: f64, ordering: Option<Vec<usize>>) -> Result<Self, SparseError> {
         let coefficients = NewmarkCoefficients::new(parameters, dt);
         let mut eff = k.clone();
         eff.extend_scaled(m, coefficients.c0);
         eff.extend_scaled(c, coefficients.c1);
-        let k_eff = Cholesky::new(&eff.build()?, "effective stiffness")?;
+        let k_eff = Cholesky::with_ordering(&eff.build()?, "effective stiffness", ordering.as_deref())?;
         let n = k.n;
-        Ok(SparseNewmark { m: m.build()?, c: c.build()?, k: k.build()?, coefficients, k_eff, k_static: None, rhs: vec![0.0; n], tmp: vec![0.0; n] })
+        Ok(SparseNewmark { m: m.build()?, c: c.build()?, k: k.build()?, coefficients, k_eff, k_static: None, ordering, rhs: vec![0.0; n], tmp: vec![0.0; n] })
     }
 
     pub fn dofs(&self) -> usize {
@@ -170,11 +222,21 @@ impl SparseNewmark {
         &self.coefficients
     }
 
+    /// Overwrite `b` with `K_eff⁻¹ b` (the factorised step matrix).
+    pub fn solve_effective(&mut self, b: &mut [f64]) {
+        self.k_eff.solve_in_place(b);
+    }
+
+    /// Nonzeros of the effective-stiffness factor.
+    pub fn factor_nonzeros(&self) -> usize {
+        self.k_eff.factor_nonzeros()
+    }
+
     /// The static equilibrium under `f` (`K u = f`, at rest), into `s`: the state a static
     /// start commits.
     pub fn static_solve(&mut self, f: &[f64], s: &mut State) -> Result<(), SparseError> {
         if self.k_static.is_none() {
-            self.k_static = Some(Cholesky::new(&self.k, "static stiffness")?);
+            self.k_static = Some(Cholesky::with_ordering(&self.k, "static stiffness", self.ordering.as_deref())?);
         }
         s.u.copy_from_slice(f);
         self.k_static.as_mut().expect("just built").solve_in_place(&mut s.u);
@@ -197,26 +259,56 @@ impl SparseNewmark {
         Ok(())
     }
 
-    /// One step from `s0` under the end-of-step load `f1`, into `s1`.
-    pub fn step(&mut self, s0: &State, f1: &[f64], s1: &mut State) {
+    /// The inertia and damping part of the step's right-hand side from `s0`:
+    /// `h = M (c0 u + c2 v + c3 a) + C (c1 u + c4 v + c5 a)`, so `K_eff u1 = f1 + h`; added to
+    /// `out`.
+    pub fn add_history_load(&mut self, s0: &State, out: &mut [f64]) {
         let k = self.coefficients;
-        let n = self.rhs.len();
-        self.rhs.copy_from_slice(f1);
+        let n = self.tmp.len();
         for i in 0..n {
             self.tmp[i] = k.c0 * s0.u[i] + k.c2 * s0.v[i] + k.c3 * s0.a[i];
         }
-        mul(&self.m, &self.tmp, &mut self.rhs, true);
+        mul(&self.m, &self.tmp, out, true);
         for i in 0..n {
             self.tmp[i] = k.c1 * s0.u[i] + k.c4 * s0.v[i] + k.c5 * s0.a[i];
         }
-        mul(&self.c, &self.tmp, &mut self.rhs, true);
-        self.k_eff.solve_in_place(&mut self.rhs);
-        s1.u.copy_from_slice(&self.rhs);
-        for i in 0..n {
+        mul(&self.c, &self.tmp, out, true);
+    }
+
+    /// Overwrite the `n x cols` column-major block `b` with `K_eff⁻¹ b` (one pass over the
+    /// factor for all columns).
+    pub fn solve_effective_columns(&mut self, b: &mut [f64], cols: usize) {
+        self.k_eff.solve_columns_in_place(b, cols);
+    }
+
+    /// One step from `s0` under the end-of-step load `f1`, into `s1`.
+    pub fn step(&mut self, s0: &State, f1: &[f64], s1: &mut State) {
+        let mut rhs = std::mem::take(&mut self.rhs);
+        rhs.copy_from_slice(f1);
+        self.add_history_load(s0, &mut rhs);
+        self.solve_step(rhs, s0, s1);
+    }
+
+    /// [`SparseNewmark::step`] with the history load `h` of `s0` already at hand
+    /// ([`SparseNewmark::add_history_load`]).
+    pub fn step_with_history(&mut self, s0: &State, h: &[f64], f1: &[f64], s1: &mut State) {
+        let mut rhs = std::mem::take(&mut self.rhs);
+        for ((r, a), b) in rhs.iter_mut().zip(f1).zip(h) {
+            *r = a + b;
+        }
+        self.solve_step(rhs, s0, s1);
+    }
+
+    fn solve_step(&mut self, mut rhs: Vec<f64>, s0: &State, s1: &mut State) {
+        let k = self.coefficients;
+        self.k_eff.solve_in_place(&mut rhs);
+        s1.u.copy_from_slice(&rhs);
+        for i in 0..rhs.len() {
             let (v, a) = k.update(s0.u[i], s0.v[i], s0.a[i], s1.u[i]);
             s1.v[i] = v;
             s1.a[i] = a;
         }
+        self.rhs = rhs;
     }
 }
 

@@ -57,7 +57,7 @@ fn round_trips(len: usize, exchanges: usize) -> (f64, f64, f64) {
 }
 
 fn coupled(transport: Transport, n_tm: u32, reps: usize) -> (f64, f64) {
-    let text = orchestrator::scenario::DEFAULT_SCENARIO.replace("n_tm = 2 ", &format!("n_tm = {n_tm} "));
+    let text = orchestrator::scenario::CHAINS_SCENARIO.replace("n_tm = 2 ", &format!("n_tm = {n_tm} "));
     let mut scenario = Scenario::parse(&text, PathBuf::from(".")).expect("default scenario");
     scenario.transport = transport;
     let mut times = Vec::new();

@@ -1,11 +1,12 @@
 //! Cost of the train-track-transition zone dynamics by N_TM (issue 3). Prints figures; asserts
 //! nothing.
 //!
-//! Runs the built-in `track-continuum` scenario (3 CRH2 cars on CRTS III slab track on the 3D
-//! transition zone) for a short window of the passage with N_TM = 1, 2, 4, 6 and prints the wall
-//! time, each node's share, the soil DOF count and the mean coupling iterations. Set
-//! `TTTZ_BENCH_SCENARIO=track-winkler` for the Winkler soil, `TTTZ_BENCH_DURATION` (s) for
-//! another window (default 0.0048 s, a multiple of 6 dt_R).
+//! Runs the built-in `default` scenario (the paper's case: 3 CRH2 cars on CRTS III slab track on
+//! the 3D transition zone) for the first part of the passage with N_TM = 1, 2, 4, 6 and prints the
+//! wall time, each node's share, the soil DOF count and the mean coupling iterations. Set
+//! `TTTZ_BENCH_SCENARIO` for another built-in scenario (`paper-resolution`: cost per soil step at
+//! the paper's size), `TTTZ_BENCH_DURATION` (s) for another window (default 0.048 s, a multiple
+//! of 12 dt_R; the whole passage is `orchestrator run`).
 //!
 //! Run: `cargo build --release && cargo bench -p orchestrator --bench passage`.
 
@@ -15,8 +16,8 @@ use orchestrator::run::{run, RunOptions};
 use orchestrator::scenario::{built_in, Scenario};
 
 fn main() {
-    let name = std::env::var("TTTZ_BENCH_SCENARIO").unwrap_or_else(|_| "track-continuum".into());
-    let duration: f64 = std::env::var("TTTZ_BENCH_DURATION").ok().and_then(|v| v.parse().ok()).unwrap_or(0.0048);
+    let name = std::env::var("TTTZ_BENCH_SCENARIO").unwrap_or_else(|_| "default".into());
+    let duration: f64 = std::env::var("TTTZ_BENCH_DURATION").ok().and_then(|v| v.parse().ok()).unwrap_or(0.048);
     let text = built_in(&name).unwrap_or_else(|| panic!("no built-in scenario {name}"));
     println!("== {name}: {duration} s of the passage, one process per node");
     println!("{:>5} {:>10} {:>10} {:>9} {:>9} {:>9} {:>10} {:>12} {:>10}", "N_TM", "wall s", "vs N_TM=1", "vehicle", "track", "soil", "soil DOFs", "it/instant", "contact it");

@@ -24,6 +24,9 @@ enum Cmd {
         /// Output folder (default: the scenario's run.output, else results/<run id>).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Simulate only this many seconds (rounded to whole soil steps), e.g. a first look.
+        #[arg(long)]
+        duration: Option<f64>,
     },
     /// Print a built-in scenario (default: "default"), to save and edit.
     DefaultScenario { name: Option<String> },
@@ -38,7 +41,7 @@ fn main() -> ExitCode {
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr())).init();
     let cli = Cli::parse();
-    match cli.command.unwrap_or(Cmd::Run { file: None, out: None }) {
+    match cli.command.unwrap_or(Cmd::Run { file: None, out: None, duration: None }) {
         Cmd::DefaultScenario { name } => match built_in(name.as_deref().unwrap_or("default")) {
             Some(text) => {
                 print!("{text}");
@@ -72,7 +75,7 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        Cmd::Run { file, out } => {
+        Cmd::Run { file, out, duration } => {
             let named = file.as_ref().filter(|f| !f.exists()).and_then(|f| f.to_str()).and_then(built_in);
             let scenario = match (&file, named) {
                 (Some(f), Some(text)) => match Scenario::parse(text, PathBuf::from(".")) {
@@ -91,6 +94,13 @@ fn main() -> ExitCode {
                 },
                 (None, _) => Scenario::default_scenario(),
             };
+            let mut scenario = scenario;
+            if let Some(d) = duration {
+                if let Err(e) = scenario.set_duration(d) {
+                    eprintln!("orchestrator: --duration: {e}");
+                    return ExitCode::from(2);
+                }
+            }
             let options = RunOptions { out_dir: out, progress: std::io::stderr().is_terminal() };
             match run(&scenario, &options) {
                 Ok(outcome) => {

@@ -207,6 +207,10 @@ impl<'s> Master<'s> {
             plans.vehicle_to_f.apply(&v.info().initial_output, &mut f_last);
         }
         let mut x_prev = x0.clone();
+        // Contact forces: converged at each sub-step of the last pass over the window (the
+        // next pass starts from them), and at the sub-step before the current one.
+        let mut f_pass = vec![vec![0.0; nf]; n_tm.max(1)];
+        let mut f_before = f_last.clone();
         let mut x = vec![0.0; nx];
         let mut x_tilde = vec![0.0; nx];
         let mut x_sub = vec![0.0; nx];
@@ -238,6 +242,7 @@ impl<'s> Master<'s> {
                 x[i] = if is_static { x0[i] } else { 2.0 * x0[i] - x_prev[i] };
             }
             ts.accelerator.begin();
+            let f_window_start = f_last.clone();
             let (mut iterations, mut converged) = (0, g.soil.is_none());
             let mut residual = Residual { norm: 0.0, reference: 0.0 };
             let (mut c_sum, mut c_max, mut c_solves) = (0, 0, 0);
@@ -257,9 +262,23 @@ impl<'s> Master<'s> {
                         x_sub[i] = x0[i] + (x[i] - x0[i]) * s;
                     }
                     plans.x_to_track.apply(&x_sub, &mut track_in);
+                    // Initial contact forces: the previous pass's at this sub-step, else the
+                    // linear extrapolation of the last two sub-steps.
+                    if iterations > 1 {
+                        f_last.copy_from_slice(&f_pass[j - 1]);
+                    } else {
+                        for (f, b) in f_last.iter_mut().zip(&mut f_before) {
+                            let last = *f;
+                            if !is_static && step > 1 {
+                                *f = 2.0 * last - *b;
+                            }
+                            *b = last;
+                        }
+                    }
                     let k = self.contact_step(g, &plans, &mut contact, &mut clock, step, t, h_r, &mut f_last, &mut f_tilde, &mut track_in, &mut track_out, &mut vehicle_in, &mut stats)?;
                     c_sum += k;
                     c_max = c_max.max(k);
+                    f_pass[j - 1].copy_from_slice(&f_last);
                     c_solves += 1;
                     if j < n_sub {
                         if let Some(v) = g.vehicle.as_deref_mut() {
@@ -295,6 +314,8 @@ impl<'s> Master<'s> {
             }
             ts.accelerator.end();
             stats.track_soil.record(iterations, converged);
+            // The force one sub-step before the window's end, for the next extrapolation.
+            f_before.copy_from_slice(if n_sub >= 2 { &f_pass[n_sub - 2] } else { &f_window_start });
 
             let step1 = step0 + if is_static { 0 } else { n_sub as u64 };
             if let Some(v) = g.vehicle.as_deref_mut() {

@@ -11,12 +11,16 @@ use crate::coupling::CouplingSettings;
 
 /// The built-in default scenario (what `orchestrator run` runs without arguments).
 pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/default.toml");
+/// The coupling verification system (three linear chains, checked against a monolithic solve).
+pub const CHAINS_SCENARIO: &str = include_str!("../scenarios/chains.toml");
 
 /// Built-in scenarios by name: `orchestrator run NAME`, `orchestrator default-scenario NAME`.
-pub const BUILT_IN: [(&str, &str, &str); 3] = [
-    ("default", DEFAULT_SCENARIO, "coupling verification: three mass-spring-damper chains, checked against a monolithic solve"),
+pub const BUILT_IN: [(&str, &str, &str); 5] = [
+    ("default", DEFAULT_SCENARIO, "the paper's case: one passage of 3 CRH2 cars over the bridge-embankment transition zone (3D soil)"),
+    ("chains", CHAINS_SCENARIO, "coupling verification: three mass-spring-damper chains, checked against a monolithic solve"),
     ("track-winkler", include_str!("../scenarios/track-winkler.toml"), "3 CRH2 cars on CRTS III slab track on a Winkler soil, first 0.1 s"),
     ("track-continuum", include_str!("../scenarios/track-continuum.toml"), "3 CRH2 cars on CRTS III slab track on the 3D transition zone, first 0.01 s"),
+    ("paper-resolution", include_str!("../scenarios/paper-resolution.toml"), "the default case at the paper's model size (about 730,000 DOFs), first soil steps"),
 ];
 
 /// The text of a built-in scenario.
@@ -161,6 +165,17 @@ pub struct Scenario {
 impl Scenario {
     pub fn dt_z(&self) -> f64 {
         self.dt_r * self.n_tm as f64
+    }
+
+    /// Shorten (or lengthen) the run to `duration` seconds, rounded to whole soil steps.
+    pub fn set_duration(&mut self, duration: f64) -> Result<(), String> {
+        let windows = (duration / self.dt_z()).round();
+        if !(windows >= 1.0) {
+            return Err(format!("{duration} s is less than one soil step ({} s)", self.dt_z()));
+        }
+        self.windows = windows as usize;
+        self.duration = self.windows as f64 * self.dt_z();
+        Ok(())
     }
 
     pub fn node(&self, role: Role) -> Option<&NodeSpec> {

@@ -15,6 +15,13 @@ use tttz_numerics::newmark::{NewmarkCoefficients, NewmarkParameters};
 use tttz_protocol::ports::*;
 use tttz_protocol::{NodeInfo, PortSpec, Role, Setup};
 
+/// K30 = 190 MPa/m, the minimum plate-load modulus of a high-speed subgrade bed
+/// (TB 10001-2016, Table 6.2.4), N/m³.
+pub const K30_SUBGRADE: f64 = 1.9e8;
+/// rho c_p = 1900 kg/m³ x 300 m/s, the Lysmer-Kuhlemeyer (1969) impedance of the subgrade for
+/// vertical waves, N s/m³.
+pub const SUBGRADE_IMPEDANCE: f64 = 5.7e5;
+
 /// `[soil]` with `model = "winkler"`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -22,11 +29,9 @@ pub struct WinklerSection {
     pub model: Option<String>,
     /// Breakpoints along x, m (ascending); values are held constant beyond the ends.
     pub x: Vec<f64>,
-    /// Foundation modulus at the breakpoints, N/m³. Default: K30 = 190 MPa/m, the minimum
-    /// plate-load modulus of a high-speed subgrade bed (TB 10001-2016, Table 6.2.4).
+    /// Foundation modulus at the breakpoints, N/m³. Default [`K30_SUBGRADE`].
     pub stiffness_per_area: Vec<f64>,
-    /// Dashpot per area at the breakpoints, N s/m³. Default: rho c_p = 1900 kg/m³ x 300 m/s, the
-    /// Lysmer-Kuhlemeyer (1969) impedance of the subgrade for vertical waves.
+    /// Dashpot per area at the breakpoints, N s/m³. Default [`SUBGRADE_IMPEDANCE`].
     pub damping_per_area: Vec<f64>,
     /// x positions whose surface displacement is recorded, m.
     pub monitors: Vec<f64>,
@@ -38,8 +43,8 @@ impl Default for WinklerSection {
         WinklerSection {
             model: None,
             x: vec![0.0],
-            stiffness_per_area: vec![1.9e8],
-            damping_per_area: vec![5.7e5],
+            stiffness_per_area: vec![K30_SUBGRADE],
+            damping_per_area: vec![SUBGRADE_IMPEDANCE],
             monitors: vec![14.2, 31.7],
             newmark: NewmarkParameters::default(),
         }
@@ -59,12 +64,34 @@ fn piecewise(xs: &[f64], ys: &[f64], x: f64) -> f64 {
     *ys.last().expect("validated non-empty")
 }
 
+/// One massless surface point on a Kelvin-Voigt ground, tied to the track by the support
+/// spring and dashpot (N/m, N s/m).
+#[derive(Debug, Clone, Copy)]
+pub struct KelvinVoigtPoint {
+    pub k_ground: f64,
+    pub c_ground: f64,
+    pub k_support: f64,
+    pub c_support: f64,
+}
+
+impl KelvinVoigtPoint {
+    /// The point's displacement, velocity and acceleration after a step (`dt = 0`: static)
+    /// from `(u0, v0, a0)` with the track side at `(ut, vt)`.
+    pub fn step(&self, k: &NewmarkCoefficients, dt: f64, ut: f64, vt: f64, (u0, v0, a0): (f64, f64, f64)) -> (f64, f64, f64) {
+        let stiff = self.k_ground + self.k_support;
+        let damp = self.c_ground + self.c_support;
+        let f = self.k_support * ut + self.c_support * vt;
+        if dt == 0.0 {
+            return (f / stiff, 0.0, 0.0);
+        }
+        let u = (f + damp * (k.c1 * u0 + k.c4 * v0 + k.c5 * a0)) / (stiff + k.c1 * damp);
+        let (v, a) = k.update(u0, v0, a0, u);
+        (u, v, a)
+    }
+}
+
 pub struct Winkler {
-    /// Per point: ground spring, ground dashpot, support spring, support dashpot (N/m, N s/m).
-    k_ground: Vec<f64>,
-    c_ground: Vec<f64>,
-    k_support: Vec<f64>,
-    c_support: Vec<f64>,
+    points_kv: Vec<KelvinVoigtPoint>,
     points: Vec<[f64; 3]>,
     areas: Vec<f64>,
     coefficients: NewmarkCoefficients,
@@ -95,8 +122,14 @@ impl Winkler {
         let support = SupportInterface::parse(&setup.interfaces)?;
         let (ks, cs) = (support.support_stiffness_per_area, support.support_damping_per_area);
         let n = port.len;
-        let k_ground = (0..n).map(|i| piecewise(&s.x, &s.stiffness_per_area, port.points[i][0]) * port.areas[i]).collect();
-        let c_ground = (0..n).map(|i| piecewise(&s.x, &s.damping_per_area, port.points[i][0]) * port.areas[i]).collect();
+        let points_kv = (0..n)
+            .map(|i| KelvinVoigtPoint {
+                k_ground: piecewise(&s.x, &s.stiffness_per_area, port.points[i][0]) * port.areas[i],
+                c_ground: piecewise(&s.x, &s.damping_per_area, port.points[i][0]) * port.areas[i],
+                k_support: ks * port.areas[i],
+                c_support: cs * port.areas[i],
+            })
+            .collect();
         let monitors = s
             .monitors
             .iter()
@@ -112,10 +145,7 @@ impl Winkler {
         let names = monitors.iter().map(|(name, _)| (name.clone(), "m".to_string())).collect();
         let history = History::new(State::zeros(n), names, vec![0.0; monitors.len()]);
         Ok(Winkler {
-            k_ground,
-            c_ground,
-            k_support: port.areas.iter().map(|a| ks * a).collect(),
-            c_support: port.areas.iter().map(|a| cs * a).collect(),
+            points_kv,
             points: port.points.clone(),
             areas: port.areas.clone(),
             coefficients: NewmarkCoefficients::new(s.newmark, setup.dt),
@@ -149,17 +179,7 @@ impl Solver for Winkler {
         }
         let (current, trial) = self.history.current_and_trial();
         for i in 0..n {
-            let stiff = self.k_ground[i] + self.k_support[i];
-            let damp = self.c_ground[i] + self.c_support[i];
-            let f = self.k_support[i] * ut[i] + self.c_support[i] * vt[i];
-            let (u0, v0, a0) = (current.u[i], current.v[i], current.a[i]);
-            let (u, v, a) = if dt == 0.0 {
-                (f / stiff, 0.0, 0.0)
-            } else {
-                let u = (f + damp * (k.c1 * u0 + k.c4 * v0 + k.c5 * a0)) / (stiff + k.c1 * damp);
-                let (v, a) = k.update(u0, v0, a0, u);
-                (u, v, a)
-            };
+            let (u, v, a) = self.points_kv[i].step(k, dt, ut[i], vt[i], (current.u[i], current.v[i], current.a[i]));
             trial.u[i] = u;
             trial.v[i] = v;
             trial.a[i] = a;

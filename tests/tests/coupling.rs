@@ -86,9 +86,9 @@ fn max_relative_difference(dir: &std::path::Path, role: &str, which: usize, mono
     err / scale
 }
 
-/// The built-in default scenario (moderately coupled), with N_TM and scheme replaced.
+/// The built-in chains scenario (moderately coupled), with N_TM and scheme replaced.
 fn default_scenario(n_tm: u32, scheme: &str) -> String {
-    include_str!("../../orchestrator/scenarios/default.toml")
+    include_str!("../../orchestrator/scenarios/chains.toml")
         .replace("n_tm = 2 ", &format!("n_tm = {n_tm} "))
         .replace("scheme = \"iqn-ils\"", &format!("scheme = \"{scheme}\""))
 }
@@ -168,10 +168,12 @@ fn in_process_transport_gives_the_same_numbers_as_processes() {
 }
 
 #[test]
-fn default_scenario_runs_and_reports_the_verification() {
+fn default_scenario_starts_the_paper_case_through_the_process_graph() {
+    // The first 4 soil steps of the default passage (a whole passage is the benchmark's job).
     let scratch = Scratch::new("default");
     let out = scratch.dir.join("out");
-    let f = start_with(&["run".as_ref(), "--out".as_ref(), out.as_os_str()], &[]).finish(std::time::Duration::from_secs(120));
+    let f = start_with(&["run".as_ref(), "--duration".as_ref(), "0.0048".as_ref(), "--out".as_ref(), out.as_os_str()], &[])
+        .finish(std::time::Duration::from_secs(300));
     assert_eq!(f.code, Some(0), "{}", f.stderr);
     assert_clean(&f);
     let summary = read_summary(&out);
@@ -180,4 +182,7 @@ fn default_scenario_runs_and_reports_the_verification() {
     for name in ["windows.csv", "interface.csv", "scenario.toml", "records/track.csv"] {
         assert!(out.join(name).is_file(), "{name} missing");
     }
+    // The adequacy floor for the default model: at least 40,000 soil DOFs.
+    let soil = summary["nodes"].as_array().unwrap().iter().find(|n| n["role"] == "soil").unwrap();
+    assert!(soil["dofs"].as_u64().unwrap() >= 40_000, "soil DOFs {}", soil["dofs"]);
 }

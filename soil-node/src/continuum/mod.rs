@@ -12,17 +12,21 @@
 //! published on the `soil_deviator_stress` port for the settlement node. Displacements and
 //! stresses are measured from the equilibrium under self-weight (the model is linear).
 
+pub mod condensation;
 pub mod mesh;
 
 use serde::{Deserialize, Serialize};
 use tttz_node::history::History;
-use tttz_node::{delegate_history, Solver, SolverError};
+use tttz_node::{Solver, SolverError};
 use tttz_numerics::hex8;
 use tttz_numerics::newmark::NewmarkParameters;
+use tttz_numerics::ordering::nested_dissection;
 use tttz_numerics::sparse::{SparseNewmark, State, Triplets};
 use tttz_protocol::ports::*;
 use tttz_protocol::{NodeInfo, PortSpec, Role, Setup};
 
+use crate::winkler::{KelvinVoigtPoint, K30_SUBGRADE, SUBGRADE_IMPEDANCE};
+use condensation::Condensation;
 use mesh::{Geometry, Mesh, Zone};
 
 /// One zone's elastic properties.
@@ -95,6 +99,39 @@ pub struct ContinuumSection {
     /// x positions whose surface displacement under the track centre is recorded, m.
     pub monitors: Vec<f64>,
     pub newmark: NewmarkParameters,
+    /// Fill-reducing ordering of the factorised matrices.
+    pub ordering: Ordering,
+    /// The ground under support points beyond the mesh's ends (the track is usually longer
+    /// than the soil model, so that the train starts and ends on it).
+    pub outside: OutsideGround,
+    /// Condense the soil onto the support points once per study (see [`condensation`]): a
+    /// coupling iteration then costs a dense product, not a solve. Needs `8 n m` bytes (n DOFs,
+    /// m support points).
+    pub interface_condensation: bool,
+}
+
+/// A Kelvin-Voigt ground per area (`[soil.outside]`), default the Winkler node's subgrade:
+/// K30 = 190 MPa/m and the Lysmer impedance 5.7e5 N s/m³.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutsideGround {
+    /// N/m³.
+    pub stiffness_per_area: f64,
+    /// N s/m³.
+    pub damping_per_area: f64,
+}
+
+impl Default for OutsideGround {
+    fn default() -> Self {
+        OutsideGround { stiffness_per_area: K30_SUBGRADE, damping_per_area: SUBGRADE_IMPEDANCE }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Ordering {
+    NestedDissection,
+    MinimumDegree,
 }
 
 impl Default for ContinuumSection {
@@ -111,20 +148,36 @@ impl Default for ContinuumSection {
             boundary_alpha_tangential: 0.67,
             monitors: vec![14.2, 31.7],
             newmark: NewmarkParameters::default(),
+            ordering: Ordering::MinimumDegree,
+            outside: OutsideGround::default(),
+            interface_condensation: true,
         }
     }
 }
 
-struct SupportCoupling {
-    weights: [(usize, f64); 4],
-    k: f64,
-    c: f64,
+pub struct SupportCoupling {
+    pub weights: [(usize, f64); 4],
+    pub k: f64,
+    pub c: f64,
+}
+
+/// A condensed trial waiting for its full state: time, step and the support forces `g`.
+struct Pending {
+    t: f64,
+    dt: f64,
+    g: Vec<f64>,
 }
 
 pub struct Continuum {
     mesh: Mesh,
     newmark: SparseNewmark,
+    /// The support points on the mesh (`mesh_points[i]` is the port index of `supports[i]`)
+    /// and those beyond its ends, on the Kelvin-Voigt ground of `[soil.outside]`.
     supports: Vec<SupportCoupling>,
+    mesh_points: Vec<usize>,
+    outside: Vec<(usize, KelvinVoigtPoint)>,
+    /// The outside points' states: committed, current, trial (`u`, `v`, `a` per point).
+    outside_states: [State; 3],
     points: Vec<[f64; 3]>,
     areas: Vec<f64>,
     /// Per element: `D B(0)` (6 x 24), the centroid stress from the element's DOFs.
@@ -132,6 +185,14 @@ pub struct Continuum {
     history: History<State>,
     load: Vec<f64>,
     monitors: Vec<(usize, [(usize, f64); 4])>,
+    condensation: Option<Condensation>,
+    pending: Option<Pending>,
+    /// A trial has been made and not accepted yet.
+    unaccepted: bool,
+    /// Deviator stress per element of the last trial solved in full, and of the last accepted
+    /// state.
+    trial_stress: Vec<f64>,
+    stress: Vec<f64>,
 }
 
 impl Continuum {
@@ -204,7 +265,15 @@ impl Continuum {
         let support = tttz_node::interfaces::SupportInterface::parse(&setup.interfaces)?;
         let (ks, cs) = (support.support_stiffness_per_area, support.support_damping_per_area);
         let mut supports = Vec::with_capacity(port.len);
+        let (mut mesh_points, mut outside) = (Vec::new(), Vec::new());
         for (i, p) in port.points.iter().enumerate() {
+            if p[0] < g.x_min - 1e-9 || p[0] > g.x_max + 1e-9 {
+                let a = port.areas[i];
+                let o = &s.outside;
+                outside.push((i, KelvinVoigtPoint { k_ground: o.stiffness_per_area * a, c_ground: o.damping_per_area * a, k_support: ks * a, c_support: cs * a }));
+                continue;
+            }
+            mesh_points.push(i);
             let weights = mesh.surface_weights(p[0], p[1]).ok_or_else(|| {
                 SolverError::config("soil.geometry", format!("the track's support point at x = {:.2} m, y = {:.2} m is off the embankment top", p[0], p[1]))
             })?;
@@ -217,26 +286,65 @@ impl Continuum {
             }
             supports.push(SupportCoupling { weights, k: kp, c: cp });
         }
-        let newmark = SparseNewmark::new(&m, &c, &k, s.newmark, setup.dt).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
+        let ordering = match s.ordering {
+            Ordering::NestedDissection => {
+                let coordinates: Vec<[f64; 3]> = (0..n).map(|i| mesh.nodes[i / 3]).collect();
+                Some(nested_dissection(&k.build().map_err(|e| SolverError::Model(format!("soil: {e}")))?, &coordinates))
+            }
+            Ordering::MinimumDegree => None,
+        };
+        let mut newmark = SparseNewmark::with_ordering(&m, &c, &k, s.newmark, setup.dt, ordering).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
+        let condensation = if s.interface_condensation && setup.dt > 0.0 {
+            let bytes = Condensation::memory(n, supports.len());
+            if bytes > 8 << 30 {
+                return Err(SolverError::config("soil.interface_condensation", format!("would take {:.1} GB for {n} DOFs and {} support points; set it false", bytes as f64 / 1e9, supports.len())));
+            }
+            Some(Condensation::new(&mut newmark, &supports))
+        } else {
+            None
+        };
         let monitors: Vec<(usize, [(usize, f64); 4])> =
             s.monitors.iter().filter_map(|&x| mesh.surface_weights(x, 0.0).map(|w| (0, w))).collect();
         let names = s.monitors.iter().take(monitors.len()).map(|x| (format!("surface_w_x{x}"), "m".to_string())).collect();
         let history = History::new(State::zeros(n), names, vec![0.0; monitors.len()]);
+        let mesh_elements = mesh.elements.len();
         Ok(Continuum {
             points: port.points.clone(),
             areas: port.areas.clone(),
             mesh,
             newmark,
             supports,
+            mesh_points,
+            outside_states: std::array::from_fn(|_| State::zeros(outside.len())),
+            outside,
             stress_operators,
             history,
             load: vec![0.0; n],
             monitors,
+            condensation,
+            pending: None,
+            unaccepted: false,
+            trial_stress: vec![0.0; mesh_elements],
+            stress: vec![0.0; mesh_elements],
         })
     }
 
     pub fn dofs(&self) -> usize {
         3 * self.mesh.nodes.len()
+    }
+
+    pub fn newmark_mut(&mut self) -> &mut SparseNewmark {
+        &mut self.newmark
+    }
+
+    pub fn mesh(&self) -> &Mesh {
+        &self.mesh
+    }
+
+    /// The committed (current) state: displacement, velocity, acceleration per DOF
+    /// (`3 node + axis`, z downward), measured from the self-weight equilibrium.
+    pub fn current_state(&self) -> &State {
+        self.history.current()
     }
 }
 
@@ -265,41 +373,148 @@ impl Solver for Continuum {
                 PortSpec { name: SOIL_DEVIATOR_STRESS.into(), len: ne, points: centroids, areas: vec![] },
             ],
             initial_output: vec![0.0; 2 * n + ne],
-            notes: vec![format!("{} nodes, {} hexahedra, {} DOFs", self.mesh.nodes.len(), ne, self.dofs())],
+            notes: vec![format!(
+                "{} nodes, {} hexahedra, {} DOFs; {} support points on the mesh, {} beyond its ends on the outside ground; interface condensation {}",
+                self.mesh.nodes.len(),
+                ne,
+                self.dofs(),
+                self.supports.len(),
+                self.outside.len(),
+                if self.condensation.is_some() { "on" } else { "off" }
+            )],
         }
     }
 
     fn trial(&mut self, t: f64, dt: f64, input: &[f64], output: &mut [f64]) -> Result<(), SolverError> {
         let n = self.points.len();
         let (ut, vt) = input.split_at(n);
+        let g: Vec<f64> = self.supports.iter().zip(&self.mesh_points).map(|(p, &i)| p.k * ut[i] + p.c * vt[i]).collect();
+        self.unaccepted = true;
+        let (y, rest) = output.split_at_mut(n);
+        let (yv, stress_out) = rest.split_at_mut(n);
+        let k = *self.newmark.coefficients();
+        let [_, current, trial] = &mut self.outside_states;
+        for (j, (i, point)) in self.outside.iter().enumerate() {
+            let (u, v, a) = point.step(&k, dt, ut[*i], vt[*i], (current.u[j], current.v[j], current.a[j]));
+            (trial.u[j], trial.v[j], trial.a[j]) = (u, v, a);
+            (y[*i], yv[*i]) = (u, v);
+        }
+        if let (Some(cond), true) = (self.condensation.as_mut(), dt != 0.0) {
+            // Condensed: the interface from the precomputed operators; the full state when the
+            // step is accepted; the stresses published are those of the last accepted state.
+            cond.prepare(&mut self.newmark, &self.supports, self.history.current());
+            let (mut ym, mut yvm) = (vec![0.0; g.len()], vec![0.0; g.len()]);
+            cond.interface(&k, &g, &mut ym, &mut yvm);
+            for (j, &i) in self.mesh_points.iter().enumerate() {
+                (y[i], yv[i]) = (ym[j], yvm[j]);
+            }
+            stress_out.copy_from_slice(&self.stress);
+            self.pending = Some(Pending { t, dt, g });
+            return Ok(());
+        }
+        self.pending = None;
+        self.solve_full(t, dt, &g)?;
+        let s = self.history.trial();
+        for (p, &i) in self.supports.iter().zip(&self.mesh_points) {
+            y[i] = vertical(&p.weights, &s.u);
+            yv[i] = vertical(&p.weights, &s.v);
+        }
+        stress_out.copy_from_slice(&self.trial_stress);
+        Ok(())
+    }
+
+    fn accept(&mut self) -> Result<(), SolverError> {
+        if let Some(Pending { t, dt, g }) = self.pending.take() {
+            self.solve_full(t, dt, &g)?;
+        }
+        self.history.accept()?;
+        self.unaccepted = false;
+        self.outside_states.swap(1, 2);
+        std::mem::swap(&mut self.stress, &mut self.trial_stress);
+        if let Some(c) = self.condensation.as_mut() {
+            c.invalidate();
+        }
+        Ok(())
+    }
+
+    fn commit(&mut self) -> Result<(), SolverError> {
+        if self.unaccepted {
+            self.accept()?;
+        }
+        self.history.commit()?;
+        let [committed, current, _] = &mut self.outside_states;
+        committed.clone_from(current);
+        // Commit is not answered: prepare the next step's interface while the partners work.
+        if let Some(c) = self.condensation.as_mut() {
+            c.prepare(&mut self.newmark, &self.supports, self.history.current());
+        }
+        Ok(())
+    }
+
+    fn rollback(&mut self) {
+        self.pending = None;
+        self.unaccepted = false;
+        self.history.rollback();
+        let [committed, current, _] = &mut self.outside_states;
+        current.clone_from(committed);
+        if let Some(c) = self.condensation.as_mut() {
+            c.invalidate();
+        }
+    }
+
+    fn checkpoint(&self) -> Result<Vec<u8>, SolverError> {
+        let both = (self.history.checkpoint()?, &self.outside_states[0]);
+        bincode::serde::encode_to_vec(&both, bincode::config::standard()).map_err(|e| SolverError::Model(format!("checkpoint: {e}")))
+    }
+
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError> {
+        let ((history, outside), _): ((Vec<u8>, State), usize) =
+            bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| SolverError::Model(format!("restore: {e}")))?;
+        self.history.restore(&history)?;
+        self.outside_states[0] = outside;
+        self.rollback();
+        Ok(())
+    }
+
+    fn records(&mut self) -> tttz_protocol::Records {
+        self.history.records()
+    }
+}
+
+impl Continuum {
+    /// The whole soil state at `t` under the support forces `g`, into the trial buffer, with
+    /// its stresses and record.
+    fn solve_full(&mut self, t: f64, dt: f64, g: &[f64]) -> Result<(), SolverError> {
         self.load.iter_mut().for_each(|f| *f = 0.0);
-        for (p, (&u, &v)) in self.supports.iter().zip(ut.iter().zip(vt)) {
-            let f = p.k * u + p.c * v;
+        for (p, &f) in self.supports.iter().zip(g) {
             for &(node, w) in &p.weights {
                 self.load[3 * node + 2] += f * w;
             }
         }
         let (current, trial) = self.history.current_and_trial();
-        self.newmark.advance(dt, current, &self.load, trial).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
-        let s = self.history.trial();
-        for (i, p) in self.supports.iter().enumerate() {
-            output[i] = vertical(&p.weights, &s.u);
-            output[n + i] = vertical(&p.weights, &s.v);
+        match self.condensation.as_ref().and_then(|c| c.history_load()) {
+            Some(h) if dt != 0.0 => {
+                let factorised = self.newmark.coefficients().dt;
+                if (dt - factorised).abs() > 1e-9 * factorised {
+                    return Err(SolverError::Model(format!("soil: factorised for dt = {factorised} s, asked {dt} s")));
+                }
+                self.newmark.step_with_history(current, h, &self.load, trial)
+            }
+            _ => self.newmark.advance(dt, current, &self.load, trial).map_err(|e| SolverError::Model(format!("soil: {e}")))?,
         }
+        let s = self.history.trial();
         for (e, nodes) in self.mesh.elements.iter().enumerate() {
             let op = &self.stress_operators[e];
             let mut sigma = [0.0; 6];
             for (i, si) in sigma.iter_mut().enumerate() {
                 *si = (0..24).map(|c| op[i][c] * s.u[3 * nodes[c / 3] + c % 3]).sum();
             }
-            output[2 * n + e] = hex8::deviator_stress(&sigma);
+            self.trial_stress[e] = hex8::deviator_stress(&sigma);
         }
         let sample = self.monitors.iter().map(|(_, w)| vertical(w, &s.u)).collect();
         self.history.set_trial(t, sample);
         Ok(())
     }
-
-    delegate_history!(history);
 }
 
 #[cfg(test)]
@@ -352,5 +567,60 @@ mod tests {
         let depth = soil.mesh.element_coordinates(max_e).iter().map(|p| p[2]).sum::<f64>() / 8.0;
         assert!(depth < 2.0, "peak deviator stress at depth {depth} m");
         println!("soil: {} DOFs; surface settlement {:.4} mm under 1 mm imposed on the springs; peak deviator stress {:.1} kPa", soil.dofs(), out[0] * 1e3, stresses[max_e] / 1e3);
+    }
+
+    /// The condensed interface is the same linear algebra as the direct step: outputs of
+    /// repeated trials and the accepted states agree to round-off, with support damping too.
+    #[test]
+    fn condensed_soil_equals_the_direct_step() {
+        // Two points beyond the mesh's ends stand on the outside ground.
+        let points = vec![[3.0, -1.2, 0.0], [-1.0, 0.0, 0.0], [3.3, 0.0, 0.0], [4.1, 1.2, 0.0], [5.0, 0.4, 0.0], [9.0, 0.0, 0.0]];
+        let areas = vec![0.5, 0.3, 0.6, 0.7, 0.4, 0.3];
+        let np = points.len();
+        let make = |condensed: bool| {
+            let section = format!("interface_condensation = {condensed}\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
+            let mut st = setup(&section, points.clone(), areas.clone());
+            st.interfaces = "support_stiffness_per_area = 4.5e9\nsupport_damping_per_area = 2.0e6\n".into();
+            Continuum::new(&st).unwrap()
+        };
+        let (mut direct, mut condensed) = (make(false), make(true));
+        let ne = direct.mesh.elements.len();
+        let (mut out_d, mut out_c) = (vec![0.0; 2 * np + ne], vec![0.0; 2 * np + ne]);
+        // Static: an outside point sits at k_s x / (k_s + k_w) (springs in series).
+        let mut input = vec![1e-3; np];
+        input.extend(vec![0.0; np]);
+        direct.trial(0.0, 0.0, &input, &mut out_d).unwrap();
+        let expected = 4.5e9 * 1e-3 / (4.5e9 + crate::winkler::K30_SUBGRADE);
+        assert!((out_d[1] - expected).abs() < 1e-12 && (out_d[5] - expected).abs() < 1e-12, "outside point at {} m, expected {expected}", out_d[1]);
+        direct.rollback();
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        for step in 1..=6 {
+            let t = step as f64 * 1e-3;
+            for iteration in 0..3 {
+                let input: Vec<f64> = (0..2 * np)
+                    .map(|i| 1e-4 * ((i as f64 + 1.0) * 0.7 * t * 1e3 + iteration as f64 * 0.3).sin() * if i >= np { 5.0 } else { 1.0 })
+                    .collect();
+                direct.trial(t, 1e-3, &input, &mut out_d).unwrap();
+                condensed.trial(t, 1e-3, &input, &mut out_c).unwrap();
+                for i in 0..2 * np {
+                    worst = worst.max((out_d[i] - out_c[i]).abs());
+                    scale = scale.max(out_d[i].abs());
+                }
+            }
+            direct.accept().unwrap();
+            condensed.accept().unwrap();
+            direct.commit().unwrap();
+            condensed.commit().unwrap();
+            let (a, b) = (direct.current_state(), condensed.current_state());
+            let state_err = a.u.iter().zip(&b.u).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            let state_scale = a.u.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            assert!(state_err <= 1e-10 * state_scale, "state differs by {state_err} (scale {state_scale})");
+            assert_eq!(direct.stress.len(), condensed.stress.len());
+            let stress_err = direct.stress.iter().zip(&condensed.stress).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            assert!(stress_err <= 1e-9 * direct.stress.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
+        }
+        assert!(worst <= 1e-10 * scale, "interface outputs differ by {worst} (scale {scale})");
+        println!("condensed vs direct soil: interface outputs differ by {:.2e} of {:.2e}", worst, scale);
     }
 }

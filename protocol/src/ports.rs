@@ -26,6 +26,11 @@ pub const TRACK_INTERFACE_VELOCITY: &str = "track_interface_velocity";
 pub const SOIL_INTERFACE_DISPLACEMENT: &str = "soil_interface_displacement";
 /// Soil side of the track-soil interface: velocity, m/s.
 pub const SOIL_INTERFACE_VELOCITY: &str = "soil_interface_velocity";
+/// Soil side of the track-soil interface in the Robin exchange: the load on the track's
+/// interface points, `g = f + k_R A x + c_R A ẋ`, N (f: the support springs' force on the track,
+/// positive downward; x, ẋ: the track displacement and velocity the soil was given; k_R, c_R:
+/// `[interfaces] robin_*`, held by the track).
+pub const SOIL_INTERFACE_LOAD: &str = "soil_interface_load";
 /// Dynamic deviator stress per soil element, Pa (paper Eq. 9), one sample per soil step.
 pub const SOIL_DEVIATOR_STRESS: &str = "soil_deviator_stress";
 
@@ -50,7 +55,7 @@ pub struct Flow {
 
 /// Every flow of the process graph, in the order of one coupled step. The settlement node
 /// publishes nothing per step; its results come back with `Finish`.
-pub const FLOWS: [Flow; 9] = [
+pub const FLOWS: [Flow; 10] = [
     Flow { port: WHEEL_RAIL_FORCE, from: Role::Vehicle, to: Role::Track, quantity: Quantity::Force },
     Flow { port: WHEEL_POSITION, from: Role::Vehicle, to: Role::Track, quantity: Quantity::Position },
     Flow { port: RAIL_DISPLACEMENT, from: Role::Track, to: Role::Vehicle, quantity: Quantity::Displacement },
@@ -59,6 +64,7 @@ pub const FLOWS: [Flow; 9] = [
     Flow { port: TRACK_INTERFACE_VELOCITY, from: Role::Track, to: Role::Soil, quantity: Quantity::Velocity },
     Flow { port: SOIL_INTERFACE_DISPLACEMENT, from: Role::Soil, to: Role::Track, quantity: Quantity::Displacement },
     Flow { port: SOIL_INTERFACE_VELOCITY, from: Role::Soil, to: Role::Track, quantity: Quantity::Velocity },
+    Flow { port: SOIL_INTERFACE_LOAD, from: Role::Soil, to: Role::Track, quantity: Quantity::Force },
     Flow { port: SOIL_DEVIATOR_STRESS, from: Role::Soil, to: Role::Settlement, quantity: Quantity::Stress },
 ];
 

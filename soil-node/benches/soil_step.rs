@@ -28,7 +28,7 @@ fn main() {
         duration: 1.0,
         model: "continuum".into(),
         section,
-        interfaces: "support_stiffness_per_area = 4.5e9\n".into(),
+        interfaces: "support_stiffness_per_area = 4.5e9\ntrack_soil_exchange = \"displacement\"\n".into(),
         upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas }],
     };
     let t0 = Instant::now();

@@ -3,12 +3,13 @@
 //!
 //! Each support point has one massless surface DOF `u`, tied to the ground by `k_w A`, `c_w A`
 //! and to the track by the support springs `k_s A`, `c_s A` of `[interfaces]` (the soil holds
-//! its side of them, like the track holds its own). Newmark on this first-order system is the
-//! trapezoidal rule; a trial with `dt = 0` is the static equilibrium.
+//! its side of them, like the track holds its own). The first-order system is integrated exactly
+//! for a track motion linear over the step ([`KelvinVoigtPoint::step`]); a trial with `dt = 0`
+//! is the static equilibrium.
 
 use serde::{Deserialize, Serialize};
 use tttz_node::history::History;
-use tttz_node::interfaces::SupportInterface;
+use tttz_node::interfaces::{Exchange, SupportInterface};
 use tttz_node::{delegate_history, Solver, SolverError};
 use tttz_numerics::sparse::State;
 use tttz_numerics::newmark::{NewmarkCoefficients, NewmarkParameters};
@@ -77,16 +78,32 @@ pub struct KelvinVoigtPoint {
 impl KelvinVoigtPoint {
     /// The point's displacement, velocity and acceleration after a step (`dt = 0`: static)
     /// from `(u0, v0, a0)` with the track side at `(ut, vt)`.
-    pub fn step(&self, k: &NewmarkCoefficients, dt: f64, ut: f64, vt: f64, (u0, v0, a0): (f64, f64, f64)) -> (f64, f64, f64) {
+    ///
+    /// `C u' + K u = F(t)` with `C = c_g + c_s`, `K = k_g + k_s`, `F = k_s x + c_s x'` is
+    /// integrated exactly for `F` linear over the step (`F0 = C v0 + K u0` from the equation
+    /// itself). The stiff support spring makes `tau = C / K` a small fraction of the soil step;
+    /// the trapezoidal rule then rings at the Nyquist frequency (amplification -0.67 at
+    /// dt = 10 tau), which the multi-rate coupling was measured to amplify into an instability
+    /// at dt_Z = 1.2 ms. The exact solution decays like `exp(-dt / tau)`.
+    pub fn step(&self, _k: &NewmarkCoefficients, dt: f64, ut: f64, vt: f64, (u0, v0, _a0): (f64, f64, f64)) -> (f64, f64, f64) {
         let stiff = self.k_ground + self.k_support;
         let damp = self.c_ground + self.c_support;
-        let f = self.k_support * ut + self.c_support * vt;
+        let f1 = self.k_support * ut + self.c_support * vt;
         if dt == 0.0 {
-            return (f / stiff, 0.0, 0.0);
+            return (f1 / stiff, 0.0, 0.0);
         }
-        let u = (f + damp * (k.c1 * u0 + k.c4 * v0 + k.c5 * a0)) / (stiff + k.c1 * damp);
-        let (v, a) = k.update(u0, v0, a0, u);
-        (u, v, a)
+        if damp <= 1e-12 * stiff * dt {
+            // No dashpot: quasi-static, u = F / K at every instant.
+            let v = self.k_support * vt / stiff;
+            return (f1 / stiff, v, (v - v0) / dt);
+        }
+        let tau = damp / stiff;
+        let f0 = damp * v0 + stiff * u0;
+        let slope = (f1 - f0) / dt;
+        let particular = |f: f64| (f - tau * slope) / stiff;
+        let u = particular(f1) + (u0 - particular(f0)) * (-dt / tau).exp();
+        let v = (f1 - stiff * u) / damp;
+        (u, v, (v - v0) / dt)
     }
 }
 
@@ -98,6 +115,7 @@ pub struct Winkler {
     dt: f64,
     history: History<State>,
     monitors: Vec<(String, usize)>,
+    support: SupportInterface,
 }
 
 impl Winkler {
@@ -152,6 +170,7 @@ impl Winkler {
             dt: setup.dt,
             history,
             monitors,
+            support,
         })
     }
 }
@@ -164,8 +183,11 @@ impl Solver for Winkler {
             model: "winkler".into(),
             dofs: n,
             inputs: vec![port(TRACK_INTERFACE_DISPLACEMENT), port(TRACK_INTERFACE_VELOCITY)],
-            outputs: vec![port(SOIL_INTERFACE_DISPLACEMENT), port(SOIL_INTERFACE_VELOCITY)],
-            initial_output: vec![0.0; 2 * n],
+            outputs: match self.support.track_soil_exchange {
+                Exchange::Displacement => vec![port(SOIL_INTERFACE_DISPLACEMENT), port(SOIL_INTERFACE_VELOCITY)],
+                Exchange::Robin => vec![port(SOIL_INTERFACE_LOAD)],
+            },
+            initial_output: vec![0.0; if self.support.track_soil_exchange == Exchange::Displacement { 2 * n } else { n }],
             notes: vec![format!("{n} surface points")],
         }
     }
@@ -183,10 +205,13 @@ impl Solver for Winkler {
             trial.u[i] = u;
             trial.v[i] = v;
             trial.a[i] = a;
-            output[i] = u;
-            output[n + i] = v;
+            let (first, second) = self.support.soil_output(self.areas[i], (u, v), (ut[i], vt[i]));
+            output[i] = first;
+            if self.support.track_soil_exchange == Exchange::Displacement {
+                output[n + i] = second;
+            }
         }
-        let sample = self.monitors.iter().map(|(_, i)| output[*i]).collect();
+        let sample = self.monitors.iter().map(|(_, i)| self.history.trial().u[*i]).collect();
         self.history.set_trial(t, sample);
         Ok(())
     }

@@ -120,9 +120,11 @@ pub fn assemble(s: &SlabTrackSection, support: &SupportInterface, mesh: &TrackMe
     // Support points on the soil: the track holds the contact springs on its own side.
     let np = s.support.points_across;
     let mut supports = Vec::new();
+    // The springs the track holds: the support springs, or the Robin springs (interfaces.rs).
+    let (ks, cs) = support.track_side();
     let mut add_support = |k: &mut Triplets, c: &mut Triplets, x: f64, y: f64, area: f64, weights: Vec<(usize, f64)>| {
-        add_link(k, &weights, &[], support.support_stiffness_per_area * area);
-        add_link(c, &weights, &[], support.support_damping_per_area * area);
+        add_link(k, &weights, &[], ks * area);
+        add_link(c, &weights, &[], cs * area);
         supports.push(SupportPoint { x, y, area, weights });
     };
     if mesh.slabs.is_empty() {

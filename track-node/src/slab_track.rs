@@ -3,9 +3,11 @@
 //!
 //! Wheel loads enter through the rail's Hermite shape functions at each wheel's position, and
 //! the rail deflection under a wheel is read back with the same functions (the paper's
-//! `N_r` in the wheel-rail coupling). The soil enters through the support springs the track
-//! holds: `f += k A (u_soil) + c A (v_soil)` on each support point. A trial with `dt = 0` is the
-//! static equilibrium under the given input.
+//! `N_r` in the wheel-rail coupling). The soil enters through the springs the track holds at
+//! each support point (`tttz_node::interfaces::Exchange`): with the displacement exchange the
+//! support springs, loaded by `k A u_soil + c A v_soil`; with the Robin exchange the Robin
+//! springs, loaded by the soil's Robin load `g`. A trial with `dt = 0` is the static
+//! equilibrium under the given input.
 //!
 //! Displacements are measured from the equilibrium under the track's own weight: the model is
 //! linear, so self-weight only shifts the reference.
@@ -19,7 +21,7 @@ use tttz_protocol::{NodeInfo, PortSpec, Setup};
 use crate::assembly::{assemble, SupportPoint};
 use crate::mesh::TrackMesh;
 use crate::section::SlabTrackSection;
-use tttz_node::interfaces::SupportInterface;
+use tttz_node::interfaces::{Exchange, SupportInterface};
 
 /// A recorded quantity: a deflection `Σ w u` (or its velocity / acceleration).
 struct Monitor {
@@ -99,10 +101,21 @@ impl SlabTrack {
             .collect()
     }
 
-    /// Total vertical force the support springs put on the soil for a state and soil input, N.
-    pub fn support_reaction(&self, s: &State, soil_u: &[f64]) -> f64 {
-        let k = self.support.support_stiffness_per_area;
-        self.supports.iter().zip(soil_u).map(|(p, us)| k * p.area * (dot(&p.weights, &s.u) - us)).sum()
+    /// Total vertical force the supports carry for a state and a soil input at rest (soil
+    /// displacement, or Robin load), N.
+    pub fn support_reaction(&self, s: &State, soil: &[f64]) -> f64 {
+        let (k, _) = self.support.track_side();
+        self.supports
+            .iter()
+            .zip(soil)
+            .map(|(p, &q)| {
+                let held = k * p.area * dot(&p.weights, &s.u);
+                match self.support.track_soil_exchange {
+                    Exchange::Displacement => held - k * p.area * q,
+                    Exchange::Robin => held - q,
+                }
+            })
+            .sum()
     }
 
     pub fn trial_state(&self) -> &State {
@@ -126,9 +139,13 @@ impl Solver for SlabTrack {
             inputs: vec![
                 PortSpec::new(WHEEL_RAIL_FORCE, nw),
                 PortSpec::new(WHEEL_POSITION, nw),
-                with_points(SOIL_INTERFACE_DISPLACEMENT),
-                with_points(SOIL_INTERFACE_VELOCITY),
-            ],
+            ]
+            .into_iter()
+            .chain(match self.support.track_soil_exchange {
+                Exchange::Displacement => vec![with_points(SOIL_INTERFACE_DISPLACEMENT), with_points(SOIL_INTERFACE_VELOCITY)],
+                Exchange::Robin => vec![with_points(SOIL_INTERFACE_LOAD)],
+            })
+            .collect(),
             outputs: vec![
                 PortSpec::new(RAIL_DISPLACEMENT, nw),
                 PortSpec::new(RAIL_VELOCITY, nw),
@@ -151,7 +168,7 @@ impl Solver for SlabTrack {
         let (nw, ns) = (self.n_wheels, self.supports.len());
         let (forces, rest) = input.split_at(nw);
         let (positions, rest) = rest.split_at(nw);
-        let (soil_u, soil_v) = rest.split_at(ns);
+        let soil_in = rest;
         self.load.iter_mut().for_each(|f| *f = 0.0);
         for (i, (&f, &x)) in forces.iter().zip(positions).enumerate() {
             if let Some(w) = self.mesh.rails[i % 2].interpolation(x, 0.0) {
@@ -160,9 +177,10 @@ impl Solver for SlabTrack {
                 }
             }
         }
-        let (k, c) = (self.support.support_stiffness_per_area, self.support.support_damping_per_area);
-        for (p, (&us, &vs)) in self.supports.iter().zip(soil_u.iter().zip(soil_v)) {
-            let f = p.area * (k * us + c * vs);
+        let (k, c) = self.support.track_side();
+        let robin = self.support.track_soil_exchange == Exchange::Robin;
+        for (j, p) in self.supports.iter().enumerate() {
+            let f = if robin { soil_in[j] } else { p.area * (k * soil_in[j] + c * soil_in[ns + j]) };
             for &(dof, w) in &p.weights {
                 self.load[dof] += f * w;
             }
@@ -213,7 +231,7 @@ mod tests {
     #[test]
     fn static_rail_on_winkler_foundation_matches_hetenyi() {
         let k: f64 = 6.0e7 / 0.63; // fasteners smeared per length, N/m²
-        let interfaces = format!("support_stiffness_per_area = {k}\n");
+        let interfaces = format!("support_stiffness_per_area = {k}\ntrack_soil_exchange = \"displacement\"\n");
         let mut track = SlabTrack::new(&setup("x_start = -30.0\nlength = 60.0\nrail_elements_per_fastener = 4\n", &interfaces, 2), true).unwrap();
         let ns = track.supports.len();
         let p = 7.0e4;
@@ -235,7 +253,7 @@ mod tests {
 
     #[test]
     fn slab_track_carries_the_wheel_loads_to_the_soil() {
-        let mut track = SlabTrack::new(&setup("", "", 4), false).unwrap();
+        let mut track = SlabTrack::new(&setup("", "track_soil_exchange = \"displacement\"\n", 4), false).unwrap();
         let ns = track.supports.len();
         let p = 7.0e4;
         // Two wheelsets 2.5 m apart at x = 14.2 m (point A), one of them over a slab gap.

@@ -17,6 +17,7 @@ pub mod mesh;
 
 use serde::{Deserialize, Serialize};
 use tttz_node::history::History;
+use tttz_node::interfaces::{Exchange, SupportInterface};
 use tttz_node::{Solver, SolverError};
 use tttz_numerics::hex8;
 use tttz_numerics::newmark::NewmarkParameters;
@@ -193,6 +194,10 @@ pub struct Continuum {
     /// state.
     trial_stress: Vec<f64>,
     stress: Vec<f64>,
+    support: SupportInterface,
+    /// Scratch: surface displacement and velocity at the support points.
+    y: Vec<f64>,
+    yv: Vec<f64>,
 }
 
 impl Continuum {
@@ -262,7 +267,7 @@ impl Continuum {
             .iter()
             .find(|p| p.name == TRACK_INTERFACE_DISPLACEMENT)
             .ok_or_else(|| SolverError::config("soil.model", "the continuum soil needs a track node with support points"))?;
-        let support = tttz_node::interfaces::SupportInterface::parse(&setup.interfaces)?;
+        let support = SupportInterface::parse(&setup.interfaces)?;
         let (ks, cs) = (support.support_stiffness_per_area, support.support_damping_per_area);
         let mut supports = Vec::with_capacity(port.len);
         let (mut mesh_points, mut outside) = (Vec::new(), Vec::new());
@@ -326,6 +331,9 @@ impl Continuum {
             unaccepted: false,
             trial_stress: vec![0.0; mesh_elements],
             stress: vec![0.0; mesh_elements],
+            support,
+            y: vec![0.0; port.len],
+            yv: vec![0.0; port.len],
         })
     }
 
@@ -367,12 +375,14 @@ impl Solver for Continuum {
             model: "continuum".into(),
             dofs: self.dofs(),
             inputs: vec![port(TRACK_INTERFACE_DISPLACEMENT), port(TRACK_INTERFACE_VELOCITY)],
-            outputs: vec![
-                port(SOIL_INTERFACE_DISPLACEMENT),
-                port(SOIL_INTERFACE_VELOCITY),
-                PortSpec { name: SOIL_DEVIATOR_STRESS.into(), len: ne, points: centroids, areas: vec![] },
-            ],
-            initial_output: vec![0.0; 2 * n + ne],
+            outputs: match self.support.track_soil_exchange {
+                Exchange::Displacement => vec![port(SOIL_INTERFACE_DISPLACEMENT), port(SOIL_INTERFACE_VELOCITY)],
+                Exchange::Robin => vec![port(SOIL_INTERFACE_LOAD)],
+            }
+            .into_iter()
+            .chain([PortSpec { name: SOIL_DEVIATOR_STRESS.into(), len: ne, points: centroids, areas: vec![] }])
+            .collect(),
+            initial_output: vec![0.0; self.interface_len() + ne],
             notes: vec![format!(
                 "{} nodes, {} hexahedra, {} DOFs; {} support points on the mesh, {} beyond its ends on the outside ground; interface condensation {}",
                 self.mesh.nodes.len(),
@@ -388,39 +398,21 @@ impl Solver for Continuum {
     fn trial(&mut self, t: f64, dt: f64, input: &[f64], output: &mut [f64]) -> Result<(), SolverError> {
         let n = self.points.len();
         let (ut, vt) = input.split_at(n);
-        let g: Vec<f64> = self.supports.iter().zip(&self.mesh_points).map(|(p, &i)| p.k * ut[i] + p.c * vt[i]).collect();
         self.unaccepted = true;
-        let (y, rest) = output.split_at_mut(n);
-        let (yv, stress_out) = rest.split_at_mut(n);
-        let k = *self.newmark.coefficients();
-        let [_, current, trial] = &mut self.outside_states;
-        for (j, (i, point)) in self.outside.iter().enumerate() {
-            let (u, v, a) = point.step(&k, dt, ut[*i], vt[*i], (current.u[j], current.v[j], current.a[j]));
-            (trial.u[j], trial.v[j], trial.a[j]) = (u, v, a);
-            (y[*i], yv[*i]) = (u, v);
-        }
-        if let (Some(cond), true) = (self.condensation.as_mut(), dt != 0.0) {
-            // Condensed: the interface from the precomputed operators; the full state when the
-            // step is accepted; the stresses published are those of the last accepted state.
-            cond.prepare(&mut self.newmark, &self.supports, self.history.current());
-            let (mut ym, mut yvm) = (vec![0.0; g.len()], vec![0.0; g.len()]);
-            cond.interface(&k, &g, &mut ym, &mut yvm);
-            for (j, &i) in self.mesh_points.iter().enumerate() {
-                (y[i], yv[i]) = (ym[j], yvm[j]);
+        let (mut y, mut yv) = (std::mem::take(&mut self.y), std::mem::take(&mut self.yv));
+        let result = self.interface_trial(t, dt, ut, vt, &mut y, &mut yv);
+        // Publish the surface displacement and velocity, or the Robin load (interfaces.rs).
+        let interface_len = self.interface_len();
+        for i in 0..n {
+            let (first, second) = self.support.soil_output(self.areas[i], (y[i], yv[i]), (ut[i], vt[i]));
+            output[i] = first;
+            if interface_len == 2 * n {
+                output[n + i] = second;
             }
-            stress_out.copy_from_slice(&self.stress);
-            self.pending = Some(Pending { t, dt, g });
-            return Ok(());
         }
-        self.pending = None;
-        self.solve_full(t, dt, &g)?;
-        let s = self.history.trial();
-        for (p, &i) in self.supports.iter().zip(&self.mesh_points) {
-            y[i] = vertical(&p.weights, &s.u);
-            yv[i] = vertical(&p.weights, &s.v);
-        }
-        stress_out.copy_from_slice(&self.trial_stress);
-        Ok(())
+        output[interface_len..].copy_from_slice(if self.pending.is_some() { &self.stress } else { &self.trial_stress });
+        (self.y, self.yv) = (y, yv);
+        result
     }
 
     fn accept(&mut self) -> Result<(), SolverError> {
@@ -482,6 +474,47 @@ impl Solver for Continuum {
 }
 
 impl Continuum {
+    /// Output values of the track-soil interface: 2 per point (displacement exchange) or 1
+    /// (Robin load).
+    fn interface_len(&self) -> usize {
+        match self.support.track_soil_exchange {
+            Exchange::Displacement => 2 * self.points.len(),
+            Exchange::Robin => self.points.len(),
+        }
+    }
+
+    /// The soil surface displacement `y` and velocity `yv` at every support point for the
+    /// track side `(ut, vt)`: points beyond the mesh on the outside ground, the others from the
+    /// condensed interface (the full state follows on accept) or a full solve.
+    fn interface_trial(&mut self, t: f64, dt: f64, ut: &[f64], vt: &[f64], y: &mut [f64], yv: &mut [f64]) -> Result<(), SolverError> {
+        let g: Vec<f64> = self.supports.iter().zip(&self.mesh_points).map(|(p, &i)| p.k * ut[i] + p.c * vt[i]).collect();
+        let k = *self.newmark.coefficients();
+        let [_, current, trial] = &mut self.outside_states;
+        for (j, (i, point)) in self.outside.iter().enumerate() {
+            let (u, v, a) = point.step(&k, dt, ut[*i], vt[*i], (current.u[j], current.v[j], current.a[j]));
+            (trial.u[j], trial.v[j], trial.a[j]) = (u, v, a);
+            (y[*i], yv[*i]) = (u, v);
+        }
+        if let (Some(cond), true) = (self.condensation.as_mut(), dt != 0.0) {
+            cond.prepare(&mut self.newmark, &self.supports, self.history.current());
+            let (mut ym, mut yvm) = (vec![0.0; g.len()], vec![0.0; g.len()]);
+            cond.interface(&k, &g, &mut ym, &mut yvm);
+            for (j, &i) in self.mesh_points.iter().enumerate() {
+                (y[i], yv[i]) = (ym[j], yvm[j]);
+            }
+            self.pending = Some(Pending { t, dt, g });
+            return Ok(());
+        }
+        self.pending = None;
+        self.solve_full(t, dt, &g)?;
+        let s = self.history.trial();
+        for (p, &i) in self.supports.iter().zip(&self.mesh_points) {
+            y[i] = vertical(&p.weights, &s.u);
+            yv[i] = vertical(&p.weights, &s.v);
+        }
+        Ok(())
+    }
+
     /// The whole soil state at `t` under the support forces `g`, into the trial buffer, with
     /// its stresses and record.
     fn solve_full(&mut self, t: f64, dt: f64, g: &[f64]) -> Result<(), SolverError> {
@@ -530,7 +563,7 @@ mod tests {
             duration: 1.0,
             model: "continuum".into(),
             section: section.into(),
-            interfaces: "support_stiffness_per_area = 4.5e9\n".into(),
+            interfaces: "support_stiffness_per_area = 4.5e9\ntrack_soil_exchange = \"displacement\"\n".into(),
             upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas }],
         }
     }
@@ -580,7 +613,7 @@ mod tests {
         let make = |condensed: bool| {
             let section = format!("interface_condensation = {condensed}\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
             let mut st = setup(&section, points.clone(), areas.clone());
-            st.interfaces = "support_stiffness_per_area = 4.5e9\nsupport_damping_per_area = 2.0e6\n".into();
+            st.interfaces = "support_stiffness_per_area = 4.5e9\nsupport_damping_per_area = 2.0e6\ntrack_soil_exchange = \"displacement\"\n".into();
             Continuum::new(&st).unwrap()
         };
         let (mut direct, mut condensed) = (make(false), make(true));

@@ -67,9 +67,46 @@ impl Triplets {
         self.entries.extend(other.entries.iter().map(|t| Triplet::new(t.row, t.col, t.val * scale)));
     }
 
+    /// The assembled matrix: a counting sort by column, then each column sorted by row with
+    /// duplicates summed (O(nnz); faer's generic triplet constructor sorts all entries, which
+    /// took seconds for the 14 million entries of the soil's effective stiffness).
     pub fn build(&self) -> Result<Csc, SparseError> {
-        SparseColMat::try_new_from_triplets(self.n, self.n, &self.entries)
-            .map_err(|e| SparseError::Assembly(format!("{e:?}")))
+        let n = self.n;
+        let mut count = vec![0usize; n + 1];
+        for t in &self.entries {
+            if t.row >= n || t.col >= n {
+                return Err(SparseError::Assembly(format!("entry ({}, {}) outside {n} x {n}", t.row, t.col)));
+            }
+            count[t.col + 1] += 1;
+        }
+        for j in 0..n {
+            count[j + 1] += count[j];
+        }
+        let mut next = count.clone();
+        let mut bucket: Vec<(usize, f64)> = vec![(0, 0.0); self.entries.len()];
+        for t in &self.entries {
+            bucket[next[t.col]] = (t.row, t.val);
+            next[t.col] += 1;
+        }
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::with_capacity(self.entries.len());
+        let mut values = Vec::with_capacity(self.entries.len());
+        col_ptr.push(0);
+        for j in 0..n {
+            let column = &mut bucket[count[j]..count[j + 1]];
+            column.sort_unstable_by_key(|e| e.0);
+            for &(row, val) in column.iter() {
+                if row_idx.len() > col_ptr[j] && *row_idx.last().expect("non-empty") == row {
+                    *values.last_mut().expect("non-empty") += val;
+                } else {
+                    row_idx.push(row);
+                    values.push(val);
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+        let symbolic = faer::sparse::SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+        Ok(SparseColMat::new(symbolic, values))
     }
 }
 
@@ -109,7 +146,9 @@ impl Cholesky {
     /// Factorise with a given fill-reducing ordering (`order[new] = old`), or approximate
     /// minimum degree.
     pub fn with_ordering(a: &Csc, what: &'static str, order: Option<&[usize]>) -> Result<Self, SparseError> {
-        let par = Par::Seq;
+        // Factorisation runs once, in a node's setup while its partners wait: all cores. The
+        // per-step solves stay sequential (the nodes share the machine).
+        let par = Par::rayon(0);
         let inverse: Vec<usize>;
         let ordering = match order {
             Some(fwd) => {
@@ -135,7 +174,7 @@ impl Cholesky {
         let mut mem = MemBuffer::new(
             symbolic
                 .factorize_numeric_llt_scratch::<f64>(par, Default::default())
-                .or(symbolic.solve_in_place_scratch::<f64>(1, par)),
+                .or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq)),
         );
         symbolic
             .factorize_numeric_llt(&mut values, a.as_ref(), Side::Lower, Default::default(), par, MemStack::new(&mut mem), Default::default())
@@ -153,14 +192,16 @@ impl Cholesky {
         llt.solve_in_place_with_conj(Conj::No, ColMut::from_slice_mut(b).as_mat_mut(), Par::Seq, MemStack::new(&mut self.mem));
     }
 
-    /// Overwrite the `n x cols` column-major block `b` with `A⁻¹ b`.
+    /// Overwrite the `n x cols` column-major block `b` with `A⁻¹ b` (all cores: this is setup
+    /// work).
     pub fn solve_columns_in_place(&mut self, b: &mut [f64], cols: usize) {
         let n = self.symbolic.nrows();
         assert_eq!(b.len(), n * cols, "an n x cols block");
-        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(cols, Par::Seq));
+        let par = Par::rayon(0);
+        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(cols, par));
         let llt = LltRef::<usize, f64>::new(&self.symbolic, &self.values);
         let block = faer::MatMut::from_column_major_slice_mut(b, n, cols);
-        llt.solve_in_place_with_conj(Conj::No, block, Par::Seq, MemStack::new(&mut mem));
+        llt.solve_in_place_with_conj(Conj::No, block, par, MemStack::new(&mut mem));
     }
 
     /// Nonzeros of the factor (memory: 8 bytes each).

@@ -20,7 +20,10 @@ fn main() {
     let duration: f64 = std::env::var("TTTZ_BENCH_DURATION").ok().and_then(|v| v.parse().ok()).unwrap_or(0.048);
     let text = built_in(&name).unwrap_or_else(|| panic!("no built-in scenario {name}"));
     println!("== {name}: {duration} s of the passage, one process per node");
-    println!("{:>5} {:>10} {:>10} {:>9} {:>9} {:>9} {:>10} {:>12} {:>10}", "N_TM", "wall s", "vs N_TM=1", "vehicle", "track", "soil", "soil DOFs", "it/instant", "contact it");
+    println!(
+        "{:>5} {:>8} {:>8} {:>8} {:>10} {:>10} {:>9} {:>9} {:>9} {:>10} {:>12} {:>10}",
+        "N_TM", "wall s", "setup s", "static s", "windows s", "vs N_TM=1", "vehicle", "track", "soil", "soil DOFs", "it/instant", "contact it"
+    );
     let mut first = None;
     for n_tm in [1u32, 2, 4, 6] {
         let mut scenario = Scenario::parse(text, PathBuf::from(".")).expect("built-in scenario");
@@ -33,11 +36,14 @@ fn main() {
         let s = &outcome.summary;
         let share = |role: &str| s.nodes.iter().find(|n| format!("{:?}", n.role).to_lowercase() == role).map_or(0.0, |n| n.seconds / s.wall_seconds * 100.0);
         let soil_dofs = s.nodes.iter().find(|n| format!("{:?}", n.role) == "Soil").map_or(0, |n| n.dofs);
-        let base = *first.get_or_insert(s.wall_seconds);
+        let base = *first.get_or_insert(s.windows_seconds);
         println!(
-            "{n_tm:>5} {:>10.2} {:>9.1}% {:>8.1}% {:>8.1}% {:>8.1}% {soil_dofs:>10} {:>12.2} {:>10.2}",
+            "{n_tm:>5} {:>8.2} {:>8.2} {:>8.2} {:>10.2} {:>9.1}% {:>8.1}% {:>8.1}% {:>8.1}% {soil_dofs:>10} {:>12.2} {:>10.2}",
             s.wall_seconds,
-            100.0 * s.wall_seconds / base,
+            s.wall_seconds - s.static_start_seconds - s.windows_seconds,
+            s.static_start_seconds,
+            s.windows_seconds,
+            100.0 * s.windows_seconds / base,
             share("vehicle"),
             share("track"),
             share("soil"),
@@ -46,5 +52,6 @@ fn main() {
         );
         let _ = std::fs::remove_dir_all(out);
     }
-    println!("(the paper's Table 1: 100%, 50%, 25%, 16.7% of N_TM = 1)");
+    println!("(vs N_TM=1 compares the windows after the static start; the paper's Table 1: 100%, 50%, 25%, 16.7% of N_TM = 1.");
+    println!(" node shares are of the whole wall time and count only the answered calls: the soil's step solve runs after its unanswered commit.)");
 }

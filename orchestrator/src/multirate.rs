@@ -71,7 +71,9 @@ pub struct MarchStats {
     pub contact: IterationStats,
     /// Wall time spent in each node's calls (trial round trips included).
     pub node_seconds: Vec<(Role, f64)>,
+    /// Wall time of the march (static start and windows) and of the static start alone.
     pub wall_seconds: f64,
+    pub static_start_seconds: f64,
 }
 
 struct Interface {
@@ -349,6 +351,9 @@ impl<'s> Master<'s> {
                 soil_interface: &x0,
                 contact_force: &f_last,
             })?;
+            if is_static {
+                stats.static_start_seconds = started.elapsed().as_secs_f64();
+            }
         }
         stats.wall_seconds = started.elapsed().as_secs_f64();
         stats.node_seconds = [Role::Vehicle, Role::Track, Role::Soil, Role::Settlement]

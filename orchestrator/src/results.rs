@@ -200,6 +200,10 @@ pub struct Summary {
     pub track_soil: Option<IterationSummary>,
     pub contact: Option<IterationSummary>,
     pub wall_seconds: f64,
+    /// Of `wall_seconds`: the static start, and the time-stepping windows after it (the rest
+    /// is setup: starting the nodes, factorisations, condensation, once per study).
+    pub static_start_seconds: f64,
+    pub windows_seconds: f64,
     pub nodes: Vec<NodeSummary>,
     pub verification: Option<Verification>,
 }

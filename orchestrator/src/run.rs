@@ -75,6 +75,8 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<RunOutcome, (Run
         track_soil: None,
         contact: None,
         wall_seconds: 0.0,
+        static_start_seconds: 0.0,
+        windows_seconds: 0.0,
         nodes,
         verification: None,
     };
@@ -95,6 +97,8 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<RunOutcome, (Run
                 n.seconds = stats.node_seconds.iter().find(|(r, _)| *r == n.role).map_or(0.0, |(_, s)| *s);
             }
             summary.verification = verify_chains(scenario, &records);
+            summary.static_start_seconds = stats.static_start_seconds;
+            summary.windows_seconds = stats.wall_seconds - stats.static_start_seconds;
             Ok(())
         }
         Err(e) => {

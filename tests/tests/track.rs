@@ -206,3 +206,57 @@ model = "winkler"
         assert!(nearest < 0.05, "simulated peak {f:.2} Hz is {:.1}% from the nearest axle-pattern peak", nearest * 100.0);
     }
 }
+
+/// The track-soil exchange is a numerical choice: the Robin exchange (soil holds the contact
+/// springs, track stands on k_R springs and gets g = f + k_R A x) and the displacement exchange
+/// (both hold the contact springs) converge to the same coupled solution, whatever k_R, when
+/// both step together (N_TM = 1): records of the train on slab track on the Winkler soil agree
+/// to the coupling tolerance. With N_TM > 1 the interpolated quantity differs (soil
+/// displacement or Robin load), so the schemes differ by their multi-rate error: the peaks stay
+/// within 1%.
+#[test]
+fn issue3_robin_and_displacement_exchanges_give_the_same_physics() {
+    let s = Scratch::new("exchange");
+    let base = include_str!("../../orchestrator/scenarios/track-winkler.toml")
+        .replace("duration = 0.1", "duration = 0.024")
+        .replace("first_wheelset_x = -5.0 ", "first_wheelset_x = 12.0 ")
+        .replace("x_start = -90.0 ", "x_start = -70.0 ")
+        .replace("length = 150.0", "length = 110.0");
+    for n_tm in [1u32, 4] {
+        let mut runs = Vec::new();
+        for (name, exchange) in [
+            ("displacement", "track_soil_exchange = \"displacement\""),
+            ("robin-k30", "track_soil_exchange = \"robin\"\nrobin_stiffness_per_area = 1.9e8"),
+            ("robin-stiff", "track_soil_exchange = \"robin\"\nrobin_stiffness_per_area = 2.0e9\nrobin_damping_per_area = 1.0e5"),
+        ] {
+            let text = base.replace("n_tm = 2 ", &format!("n_tm = {n_tm} ")).replace("[interfaces]\n", &format!("[interfaces]\n{exchange}\n"));
+            let out = s.dir.join(format!("{name}-{n_tm}"));
+            let f = run(&s.write(&format!("{name}-{n_tm}.toml"), &text), &out);
+            assert_eq!(f.code, Some(0), "{name}: {}", f.stderr);
+            let (_, vehicle) = read_records(&out, "vehicle");
+            let (_, track) = read_records(&out, "track");
+            let its = read_summary(&out)["track_soil"]["mean_iterations"].as_f64().unwrap();
+            runs.push((name, vehicle, track, its));
+        }
+        let peak = |c: &[Vec<f64>]| c.iter().flat_map(|x| x.iter()).fold(0.0f64, |m, x| m.max(x.abs()));
+        let (_, v0, t0, _) = &runs[0];
+        for (name, v, t, its) in &runs {
+            // Wheel forces (after the 9 acceleration series) and the rail deflection at A.
+            let force_diff = v0[9..].iter().zip(&v[9..]).flat_map(|(a, b)| a.iter().zip(b)).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            let rail_diff = t0[0].iter().zip(&t[0]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            let (force_scale, rail_scale) = (peak(&v0[9..]), peak(&t0[..1]));
+            let peak_diff = ((peak(&v[9..]) - force_scale) / force_scale).abs().max(((peak(&t[..1]) - rail_scale) / rail_scale).abs());
+            println!(
+                "N_TM = {n_tm}, {name:>13}: track-soil iterations {its:.2}; wheel force differs by {:.2e}, rail deflection at A by {:.2e} (relative); peaks by {peak_diff:.2e}",
+                force_diff / force_scale,
+                rail_diff / rail_scale
+            );
+            if n_tm == 1 {
+                assert!(force_diff < 1e-5 * force_scale, "{name}: wheel forces differ by {force_diff} N");
+                assert!(rail_diff < 1e-5 * rail_scale, "{name}: rail deflection differs by {rail_diff} m");
+            } else {
+                assert!(peak_diff < 0.01, "N_TM = {n_tm}, {name}: peaks differ by {peak_diff}");
+            }
+        }
+    }
+}

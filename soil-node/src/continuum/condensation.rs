@@ -19,7 +19,7 @@ use tttz_numerics::sparse::{SparseNewmark, State};
 use super::SupportCoupling;
 
 /// Support points per blocked solve (bounds the scratch memory).
-const BLOCK: usize = 32;
+const BLOCK: usize = 64;
 
 pub struct Condensation {
     n: usize,
@@ -51,6 +51,7 @@ impl Condensation {
     pub fn new(newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> Self {
         let n = newmark.dofs();
         let m = supports.len();
+        let clock = std::time::Instant::now();
         let mut z = vec![0.0; n * m];
         for first in (0..m).step_by(BLOCK) {
             let cols = BLOCK.min(m - first);
@@ -62,6 +63,7 @@ impl Condensation {
             }
             newmark.solve_effective_columns(block, cols);
         }
+        tracing::info!(seconds = clock.elapsed().as_secs_f64(), columns = m, "soil interface columns solved");
         let mut s = vec![0.0; m * m];
         for i in 0..m {
             let column = &z[i * n..(i + 1) * n];

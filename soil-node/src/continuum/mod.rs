@@ -215,6 +215,7 @@ impl Continuum {
                 return Err(SolverError::config(format!("soil.materials.{}", z.as_str()), "needs E > 0, density > 0, -1 < poisson < 0.5"));
             }
         }
+        let clock = std::time::Instant::now();
         let mesh = Mesh::new(g);
         let n = 3 * mesh.nodes.len();
         let (mut m, mut k, mut c) = (Triplets::new(n), Triplets::new(n), Triplets::new(n));
@@ -298,16 +299,19 @@ impl Continuum {
             }
             Ordering::MinimumDegree => None,
         };
+        tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil assembled");
         let mut newmark = SparseNewmark::with_ordering(&m, &c, &k, s.newmark, setup.dt, ordering).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
         let condensation = if s.interface_condensation && setup.dt > 0.0 {
             let bytes = Condensation::memory(n, supports.len());
             if bytes > 8 << 30 {
                 return Err(SolverError::config("soil.interface_condensation", format!("would take {:.1} GB for {n} DOFs and {} support points; set it false", bytes as f64 / 1e9, supports.len())));
             }
+            tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil factorised");
             Some(Condensation::new(&mut newmark, &supports))
         } else {
             None
         };
+        tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil set up");
         let monitors: Vec<(usize, [(usize, f64); 4])> =
             s.monitors.iter().filter_map(|&x| mesh.surface_weights(x, 0.0).map(|w| (0, w))).collect();
         let names = s.monitors.iter().take(monitors.len()).map(|x| (format!("surface_w_x{x}"), "m".to_string())).collect();

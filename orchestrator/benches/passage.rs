@@ -25,6 +25,7 @@ fn main() {
         "N_TM", "wall s", "setup s", "static s", "windows s", "vs N_TM=1", "vehicle", "track", "soil", "soil DOFs", "it/instant", "contact it"
     );
     let mut first = None;
+    let mut peaks = Vec::new();
     for n_tm in [1u32, 2, 4, 6] {
         let mut scenario = Scenario::parse(text, PathBuf::from(".")).expect("built-in scenario");
         scenario.n_tm = n_tm;
@@ -50,8 +51,24 @@ fn main() {
             s.track_soil.as_ref().map_or(0.0, |t| t.mean_iterations),
             s.contact.as_ref().map_or(0.0, |c| c.mean_iterations),
         );
+        peaks.push((n_tm, peak_of(&out, "vehicle", |name| name.starts_with("wheel")), peak_of(&out, "track", |name| name.starts_with("rail_left_w_x14.2"))));
         let _ = std::fs::remove_dir_all(out);
+    }
+    println!("N_TM  peak wheel-rail force (kN)  peak rail deflection at A (mm)  (vs N_TM = 1)");
+    for &(n_tm, force, rail) in &peaks {
+        println!("{n_tm:>4}  {:>26.3}  {:>30.4}  ({:+.3}%, {:+.3}%)", force / 1e3, rail * 1e3, 100.0 * (force / peaks[0].1 - 1.0), 100.0 * (rail / peaks[0].2 - 1.0));
     }
     println!("(vs N_TM=1 compares the windows after the static start; the paper's Table 1: 100%, 50%, 25%, 16.7% of N_TM = 1.");
     println!(" node shares are of the whole wall time and count only the answered calls: the soil's step solve runs after its unanswered commit.)");
+}
+
+/// Largest value of the record series of `role` whose name passes `pick`.
+fn peak_of(dir: &std::path::Path, role: &str, pick: impl Fn(&str) -> bool) -> f64 {
+    let mut reader = csv::Reader::from_path(dir.join("records").join(format!("{role}.csv"))).expect("records");
+    let columns: Vec<usize> = reader.headers().expect("header").iter().enumerate().filter(|(_, h)| pick(h)).map(|(i, _)| i).collect();
+    reader
+        .records()
+        .map(|r| r.expect("row"))
+        .flat_map(|r| columns.iter().map(|&i| r[i].parse::<f64>().expect("number")).collect::<Vec<_>>())
+        .fold(f64::MIN, f64::max)
 }

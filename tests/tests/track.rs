@@ -75,16 +75,22 @@ monitors = []
     println!("iterations: track-soil {}, contact {}", summary["track_soil"]["mean_iterations"], summary["contact"]["mean_iterations"]);
 }
 
+/// The built-in `track-winkler` scenario shortened to `duration` s, the leading wheelset at
+/// x = 12 m (just before point A) on a 110 m track.
+fn train_at_point_a_on_winkler(duration: f64) -> String {
+    include_str!("../../orchestrator/scenarios/track-winkler.toml")
+        .replace("duration = 0.1", &format!("duration = {duration}"))
+        .replace("first_wheelset_x = -5.0 ", "first_wheelset_x = 12.0 ")
+        .replace("x_start = -90.0 ", "x_start = -70.0 ")
+        .replace("length = 150.0", "length = 110.0")
+}
+
 /// N_TM = 1, 2, 4, 6 on the train-track-Winkler system: the peak wheel-rail force and the peak
 /// rail deflection at point A stay within 2% of N_TM = 1.
 #[test]
 fn issue3_multi_rate_keeps_peak_wheel_force_and_rail_deflection() {
     let s = Scratch::new("multirate-track");
-    let base = include_str!("../../orchestrator/scenarios/track-winkler.toml")
-        .replace("duration = 0.1", "duration = 0.048")
-        .replace("first_wheelset_x = -5.0 ", "first_wheelset_x = 12.0 ")
-        .replace("x_start = -90.0 ", "x_start = -70.0 ")
-        .replace("length = 150.0", "length = 110.0");
+    let base = train_at_point_a_on_winkler(0.048);
     let mut reference = None;
     println!("N_TM  peak wheel force (kN)  peak rail deflection at A (mm)  track-soil it  contact it");
     for n_tm in [1u32, 2, 4, 6] {
@@ -217,11 +223,7 @@ model = "winkler"
 #[test]
 fn issue3_robin_and_displacement_exchanges_give_the_same_physics() {
     let s = Scratch::new("exchange");
-    let base = include_str!("../../orchestrator/scenarios/track-winkler.toml")
-        .replace("duration = 0.1", "duration = 0.024")
-        .replace("first_wheelset_x = -5.0 ", "first_wheelset_x = 12.0 ")
-        .replace("x_start = -90.0 ", "x_start = -70.0 ")
-        .replace("length = 150.0", "length = 110.0");
+    let base = train_at_point_a_on_winkler(0.024);
     for n_tm in [1u32, 4] {
         let mut runs = Vec::new();
         for (name, exchange) in [

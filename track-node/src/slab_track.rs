@@ -13,7 +13,7 @@
 //! linear, so self-weight only shifts the reference.
 
 use tttz_node::history::History;
-use tttz_node::{delegate_history, Solver, SolverError};
+use tttz_node::{Solver, SolverError};
 use tttz_numerics::sparse::{SparseNewmark, State};
 use tttz_protocol::ports::*;
 use tttz_protocol::{NodeInfo, PortSpec, Setup};
@@ -45,6 +45,10 @@ pub struct SlabTrack {
     support: SupportInterface,
     n_wheels: usize,
     history: History<State>,
+    /// The inertia and damping load of the current state (`SparseNewmark::add_history_load`),
+    /// shared by the repeated trials of one step (the contact iterations); cleared whenever the
+    /// current state changes.
+    history_load: Option<Vec<f64>>,
     load: Vec<f64>,
     monitors: Vec<Monitor>,
 }
@@ -86,6 +90,7 @@ impl SlabTrack {
             newmark,
             n_wheels,
             history,
+            history_load: None,
             load: vec![0.0; n],
             monitors,
         })
@@ -186,7 +191,24 @@ impl Solver for SlabTrack {
             }
         }
         let (current, trial) = self.history.current_and_trial();
-        self.newmark.advance(dt, current, &self.load, trial).map_err(|e| SolverError::Model(format!("track: {e}")))?;
+        if dt == 0.0 {
+            self.newmark.advance(dt, current, &self.load, trial).map_err(|e| SolverError::Model(format!("track: {e}")))?;
+        } else {
+            let factorised = self.newmark.coefficients().dt;
+            if (dt - factorised).abs() > 1e-9 * factorised {
+                return Err(SolverError::Model(format!("track: factorised for dt = {factorised} s, asked {dt} s")));
+            }
+            let h = match self.history_load.take() {
+                Some(h) => h,
+                None => {
+                    let mut h = vec![0.0; current.u.len()];
+                    self.newmark.add_history_load(current, &mut h);
+                    h
+                }
+            };
+            self.newmark.step_with_history(current, &h, &self.load, trial);
+            self.history_load = Some(h);
+        }
         let s = self.history.trial();
         let (rail_u, rest) = output.split_at_mut(nw);
         let (rail_v, rest) = rest.split_at_mut(nw);
@@ -205,7 +227,28 @@ impl Solver for SlabTrack {
         Ok(())
     }
 
-    delegate_history!(history);
+    fn accept(&mut self) -> Result<(), SolverError> {
+        self.history_load = None;
+        self.history.accept()
+    }
+    fn commit(&mut self) -> Result<(), SolverError> {
+        self.history_load = None;
+        self.history.commit()
+    }
+    fn rollback(&mut self) {
+        self.history_load = None;
+        self.history.rollback()
+    }
+    fn checkpoint(&self) -> Result<Vec<u8>, SolverError> {
+        self.history.checkpoint()
+    }
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError> {
+        self.history_load = None;
+        self.history.restore(bytes)
+    }
+    fn records(&mut self) -> tttz_protocol::Records {
+        self.history.records()
+    }
 }
 
 #[cfg(test)]

@@ -120,6 +120,10 @@ pub struct Crh2Section {
     pub trailer: CarParameters,
     pub irregularity: IrregularitySection,
     pub newmark: NewmarkParameters,
+    /// A wheel-rail force above this multiple of the wheel's static load ends the run as
+    /// diverged (measured high-speed dynamic factors stay below about 3, Zhai 2020 ch. 9; a
+    /// diverging partitioned scheme passes 10 within a few steps).
+    pub divergence_force_ratio: f64,
 }
 
 impl Default for Crh2Section {
@@ -138,6 +142,7 @@ impl Default for Crh2Section {
             hertz_constant: None,
             motor: CarParameters::motor(),
             trailer: CarParameters::trailer(),
+            divergence_force_ratio: 10.0,
             irregularity: IrregularitySection::default(),
             newmark: NewmarkParameters::default(),
         }
@@ -157,6 +162,9 @@ impl Crh2Section {
         }
         if !(s.speed.is_finite() && s.car_length > 0.0 && s.gravity >= 0.0) {
             return Err(SolverError::config("vehicle.speed", "speed must be finite, car_length positive, gravity >= 0"));
+        }
+        if !(s.divergence_force_ratio > 1.0) {
+            return Err(SolverError::config("vehicle.divergence_force_ratio", "must be greater than 1"));
         }
         s.newmark.validate().map_err(|r| SolverError::config("vehicle.newmark", r))?;
         Ok(s)

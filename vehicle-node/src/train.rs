@@ -175,6 +175,7 @@ impl Solver for Train {
             let k_eff = &m.k + &m.m * k.c0 + &m.c * k.c1;
             let rhs = &m.gravity + &m.m * (&u0 * k.c0 + &v0 * k.c2 + &a0 * k.c3) + &m.c * (&u0 * k.c1 + &v0 * k.c4 + &a0 * k.c5);
             let forces = self.newton(&k_eff, &rhs, &rail, &mut u, t)?;
+            self.check_divergence(&forces, t)?;
             self.forces = forces;
             let mut s1 = State { u: u.as_slice().to_vec(), v: vec![0.0; u.len()], a: vec![0.0; u.len()] };
             for i in 0..u.len() {
@@ -195,6 +196,23 @@ impl Solver for Train {
     }
 
     delegate_history!(history);
+}
+
+impl Train {
+    /// A clear error instead of results that have lost all meaning.
+    fn check_divergence(&self, forces: &[f64], t: f64) -> Result<(), SolverError> {
+        let ratio = self.section.divergence_force_ratio;
+        for (i, &f) in forces.iter().enumerate() {
+            let car = i / 8;
+            let static_load = self.section.car(car).mass() * self.section.gravity / 8.0;
+            if f > ratio * static_load {
+                return Err(SolverError::Model(format!(
+                    "the run diverged: wheel {i} (car {car}) carries {f:.0} N at t = {t:.5} s, more than {ratio} times its static load of {static_load:.0} N (vehicle.divergence_force_ratio); a smaller run.dt_r or run.n_tm, or a softer interfaces.support_stiffness_per_area, may help"
+                )));
+            }
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -249,6 +267,21 @@ mod tests {
         }
         assert!((out[0] - f0).abs() < 1e-6 * f0, "force drifted from {f0} to {}", out[0]);
         assert!(train.history.current().a[0].abs() < 1e-9);
+    }
+
+    /// A rail that jumps up by 5 cm under a wheel (what a diverging scheme feeds the vehicle)
+    /// ends the run with an error naming the wheel and the setting, not with numbers.
+    #[test]
+    fn absurd_contact_force_is_reported_as_divergence() {
+        let mut train = Train::new(&setup("irregularity = { kind = \"none\" }\nconsist = [\"motor\"]\n")).unwrap();
+        let nw = train.model.wheels.len();
+        let mut out = vec![0.0; 2 * nw];
+        train.trial(0.0, 0.0, &vec![0.0; 2 * nw], &mut out).unwrap();
+        train.commit().unwrap();
+        let mut rail = vec![0.0; 2 * nw];
+        rail[0] = -5e-2;
+        let e = train.trial(1e-4, 1e-4, &rail, &mut out).unwrap_err().to_string();
+        assert!(e.contains("diverged") && e.contains("wheel 0") && e.contains("divergence_force_ratio"), "{e}");
     }
 
     #[test]

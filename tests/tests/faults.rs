@@ -236,3 +236,26 @@ fn issue2_orchestrator_killed_with_sigkill_leaves_no_nodes_and_no_files() {
         std::thread::sleep(Duration::from_millis(50));
     }
 }
+
+/// The issue-3 settings refuse bad values with the field's name, a non-zero exit and nothing
+/// left behind: an unknown track-soil exchange, a negative ground beyond the soil model.
+#[test]
+fn issue3_bad_interface_and_ground_settings_name_the_field() {
+    let s = Scratch::new("bad-issue3");
+    let cases = [
+        (
+            include_str!("../../orchestrator/scenarios/track-winkler.toml").replace("[interfaces]\n", "[interfaces]\ntrack_soil_exchange = \"pressure\"\n"),
+            "interfaces.track_soil_exchange",
+        ),
+        (
+            include_str!("../../orchestrator/scenarios/track-continuum.toml").replace("[soil.geometry]", "[soil.outside]\nstiffness_per_area = -1.0\n\n[soil.geometry]"),
+            "soil.outside",
+        ),
+    ];
+    for (i, (text, field)) in cases.iter().enumerate() {
+        let f = run(&s.write(&format!("s{i}.toml"), text), &s.dir.join(format!("out{i}")));
+        assert_ne!(f.code, Some(0), "{field}: {}", f.stderr);
+        assert!(f.stderr.contains(field), "{field} not named: {}", f.stderr);
+        assert_clean(&f);
+    }
+}

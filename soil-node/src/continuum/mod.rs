@@ -216,6 +216,9 @@ impl Continuum {
             }
         }
         let clock = std::time::Instant::now();
+        if !(s.outside.stiffness_per_area > 0.0 && s.outside.damping_per_area >= 0.0) {
+            return Err(SolverError::config("soil.outside", "needs stiffness_per_area > 0 and damping_per_area >= 0"));
+        }
         let mesh = Mesh::new(g);
         let n = 3 * mesh.nodes.len();
         let (mut m, mut k, mut c) = (Triplets::new(n), Triplets::new(n), Triplets::new(n));

@@ -100,7 +100,10 @@ pub struct ContinuumSection {
     /// x positions whose surface displacement under the track centre is recorded, m.
     pub monitors: Vec<f64>,
     pub newmark: NewmarkParameters,
-    /// Fill-reducing ordering of the factorised matrices.
+    /// Fill-reducing ordering of the factorised matrices: approximate minimum degree (faer's
+    /// default), or geometric nested dissection. On the 44,000-DOF mesh of the `soil_step`
+    /// bench they give 29.9e6 and 31.8e6 factor nonzeros (measured): the long, narrow mesh
+    /// leaves little to gain over minimum degree.
     pub ordering: Ordering,
     /// The ground under support points beyond the mesh's ends (the track is usually longer
     /// than the soil model, so that the train starts and ends on it).

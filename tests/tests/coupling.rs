@@ -182,6 +182,11 @@ fn default_scenario_starts_the_paper_case_through_the_process_graph() {
     for name in ["windows.csv", "interface.csv", "scenario.toml", "records/track.csv"] {
         assert!(out.join(name).is_file(), "{name} missing");
     }
+    // The vehicle records car-body, bogie and wheelset accelerations and wheel-rail forces.
+    let header = std::fs::read_to_string(out.join("records/vehicle.csv")).unwrap().lines().next().unwrap().to_string();
+    for column in ["car0_body_acc_m/s2", "car2_rear_bogie_acc_m/s2", "wheel23_right_force_N", "wheelset11_acc_m/s2"] {
+        assert!(header.split(',').any(|c| c == column), "{column} not recorded: {header}");
+    }
     // The adequacy floor for the default model: at least 40,000 soil DOFs.
     let soil = summary["nodes"].as_array().unwrap().iter().find(|n| n["role"] == "soil").unwrap();
     assert!(soil["dofs"].as_u64().unwrap() >= 40_000, "soil DOFs {}", soil["dofs"]);

@@ -2,6 +2,10 @@
 
 use tttz_tests::*;
 
+/// The wheel-rail force columns of a 3-car crh2 record (after the 9 car-body and bogie
+/// accelerations, before the 12 wheelset accelerations).
+const WHEEL_FORCES: std::ops::Range<usize> = 9..33;
+
 /// A constant load moving on a rail on the Winkler soil node (Fryba 1972): after the start
 /// transient has gone, the rail deflection under the load is `w0 / sqrt(1 - (v/v_cr)²)`.
 #[test]
@@ -100,8 +104,7 @@ fn issue3_multi_rate_keeps_peak_wheel_force_and_rail_deflection() {
         assert_eq!(f.code, Some(0), "N_TM = {n_tm}: {}", f.stderr);
         let (_, vehicle) = read_records(&out, "vehicle");
         let (_, track) = read_records(&out, "track");
-        // Vehicle series: 3 accelerations per car, then wheel forces.
-        let force = vehicle[9..].iter().flat_map(|c| c.iter()).cloned().fold(f64::MIN, f64::max);
+        let force = vehicle[WHEEL_FORCES].iter().flat_map(|c| c.iter()).cloned().fold(f64::MIN, f64::max);
         let rail = track[0].iter().cloned().fold(f64::MIN, f64::max);
         let summary = read_summary(&out);
         println!(
@@ -243,11 +246,11 @@ fn issue3_robin_and_displacement_exchanges_give_the_same_physics() {
         let peak = |c: &[Vec<f64>]| c.iter().flat_map(|x| x.iter()).fold(0.0f64, |m, x| m.max(x.abs()));
         let (_, v0, t0, _) = &runs[0];
         for (name, v, t, its) in &runs {
-            // Wheel forces (after the 9 acceleration series) and the rail deflection at A.
-            let force_diff = v0[9..].iter().zip(&v[9..]).flat_map(|(a, b)| a.iter().zip(b)).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            // Wheel forces and the rail deflection at A.
+            let force_diff = v0[WHEEL_FORCES].iter().zip(&v[WHEEL_FORCES]).flat_map(|(a, b)| a.iter().zip(b)).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
             let rail_diff = t0[0].iter().zip(&t[0]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            let (force_scale, rail_scale) = (peak(&v0[9..]), peak(&t0[..1]));
-            let peak_diff = ((peak(&v[9..]) - force_scale) / force_scale).abs().max(((peak(&t[..1]) - rail_scale) / rail_scale).abs());
+            let (force_scale, rail_scale) = (peak(&v0[WHEEL_FORCES]), peak(&t0[..1]));
+            let peak_diff = ((peak(&v[WHEEL_FORCES]) - force_scale) / force_scale).abs().max(((peak(&t[..1]) - rail_scale) / rail_scale).abs());
             println!(
                 "N_TM = {n_tm}, {name:>13}: track-soil iterations {its:.2}; wheel force differs by {:.2e}, rail deflection at A by {:.2e} (relative); peaks by {peak_diff:.2e}",
                 force_diff / force_scale,

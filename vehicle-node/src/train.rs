@@ -47,6 +47,9 @@ impl Train {
         for i in 0..nw {
             names.push((format!("wheel{i}_{}_force", if i % 2 == 0 { "left" } else { "right" }), "N".to_string()));
         }
+        for j in 0..4 * section.consist.len() {
+            names.push((format!("wheelset{j}_acc"), "m/s2".to_string()));
+        }
         let zeros = vec![0.0; names.len()];
         Ok(Train {
             history: History::new(State::zeros(model.m.nrows()), names, zeros),
@@ -104,6 +107,12 @@ impl Train {
             v.push(s.a[o + 6]);
         }
         v.extend_from_slice(forces);
+        // Wheelset bounce accelerations, after the forces (earlier columns keep their places).
+        for car in 0..self.section.consist.len() {
+            for w in 0..4 {
+                v.push(s.a[car * CAR_DOFS + 9 + 2 * w]);
+            }
+        }
         v
     }
 

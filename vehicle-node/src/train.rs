@@ -278,15 +278,22 @@ mod tests {
         assert!(train.history.current().a[0].abs() < 1e-9);
     }
 
-    /// A rail that jumps up by 5 cm under a wheel (what a diverging scheme feeds the vehicle)
-    /// ends the run with an error naming the wheel and the setting, not with numbers.
-    #[test]
-    fn absurd_contact_force_is_reported_as_divergence() {
+    /// One motor car committed at static equilibrium on a smooth rigid rail: the train, its
+    /// wheel count and an output buffer.
+    fn motor_car_at_rest() -> (Train, usize, Vec<f64>) {
         let mut train = Train::new(&setup("irregularity = { kind = \"none\" }\nconsist = [\"motor\"]\n")).unwrap();
         let nw = train.model.wheels.len();
         let mut out = vec![0.0; 2 * nw];
         train.trial(0.0, 0.0, &vec![0.0; 2 * nw], &mut out).unwrap();
         train.commit().unwrap();
+        (train, nw, out)
+    }
+
+    /// A rail that jumps up by 5 cm under a wheel (what a diverging scheme feeds the vehicle)
+    /// ends the run with an error naming the wheel and the setting, not with numbers.
+    #[test]
+    fn absurd_contact_force_is_reported_as_divergence() {
+        let (mut train, nw, mut out) = motor_car_at_rest();
         let mut rail = vec![0.0; 2 * nw];
         rail[0] = -5e-2;
         let e = train.trial(1e-4, 1e-4, &rail, &mut out).unwrap_err().to_string();
@@ -295,11 +302,7 @@ mod tests {
 
     #[test]
     fn wheel_lifts_off_when_the_rail_drops_away() {
-        let mut train = Train::new(&setup("irregularity = { kind = \"none\" }\nconsist = [\"motor\"]\n")).unwrap();
-        let nw = train.model.wheels.len();
-        let mut out = vec![0.0; 2 * nw];
-        train.trial(0.0, 0.0, &vec![0.0; 2 * nw], &mut out).unwrap();
-        train.commit().unwrap();
+        let (mut train, nw, mut out) = motor_car_at_rest();
         // The left rail under the first wheel drops 5 mm at once: that wheel loses contact.
         let mut rail = vec![0.0; 2 * nw];
         rail[0] = 5e-3;

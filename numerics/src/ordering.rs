@@ -93,13 +93,13 @@ enum Task {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sparse::Triplets;
+    use crate::sparse::{Cholesky, Triplets};
 
-    /// A 3D grid Laplacian: the ordering is a permutation and gives less fill than the natural
-    /// order of a long bar.
+    /// A 3D grid Laplacian: the ordering is a permutation, and on a cube (where a band is a
+    /// poor ordering) its Cholesky factor has less fill than the natural, banded order's.
     #[test]
-    fn nested_dissection_is_a_permutation() {
-        let (nx, ny, nz) = (40, 5, 4);
+    fn nested_dissection_is_a_permutation_and_reduces_fill_on_a_cube() {
+        let (nx, ny, nz) = (12, 12, 12);
         let id = |i: usize, j: usize, k: usize| (i * ny + j) * nz + k;
         let n = nx * ny * nz;
         let mut t = Triplets::new(n);
@@ -109,7 +109,7 @@ mod tests {
                 for k in 0..nz {
                     let p = id(i, j, k);
                     coords[p] = [i as f64, j as f64, k as f64];
-                    t.add(p, p, 7.0);
+                    t.add(p, p, 1.0);
                     if i + 1 < nx { t.add_spring(p, Some(id(i + 1, j, k)), 1.0); }
                     if j + 1 < ny { t.add_spring(p, Some(id(i, j + 1, k)), 1.0); }
                     if k + 1 < nz { t.add_spring(p, Some(id(i, j, k + 1)), 1.0); }
@@ -124,5 +124,10 @@ mod tests {
             seen[o] = true;
         }
         assert_eq!(order.len(), n);
+        let natural: Vec<usize> = (0..n).collect();
+        let fill_nd = Cholesky::with_ordering(&a, "grid", Some(&order)).unwrap().factor_nonzeros();
+        let fill_band = Cholesky::with_ordering(&a, "grid", Some(&natural)).unwrap().factor_nonzeros();
+        println!("12^3 grid: factor nonzeros {fill_nd} with nested dissection, {fill_band} in natural order");
+        assert!(fill_nd < fill_band * 3 / 4, "nested dissection {fill_nd} vs natural {fill_band}");
     }
 }

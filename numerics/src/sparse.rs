@@ -289,6 +289,12 @@ impl SparseNewmark {
     /// What a solver's trial does: `dt = 0` is the static equilibrium under `f1`, any other `dt`
     /// must be the factorised step.
     pub fn advance(&mut self, dt: f64, s0: &State, f1: &[f64], s1: &mut State) -> Result<(), SparseError> {
+        self.advance_with_history(dt, s0, None, f1, s1)
+    }
+
+    /// [`SparseNewmark::advance`], with the history load `h` of `s0` when the caller keeps it
+    /// ([`SparseNewmark::add_history_load`]; ignored for `dt = 0`).
+    pub fn advance_with_history(&mut self, dt: f64, s0: &State, h: Option<&[f64]>, f1: &[f64], s1: &mut State) -> Result<(), SparseError> {
         if dt == 0.0 {
             return self.static_solve(f1, s1);
         }
@@ -296,7 +302,10 @@ impl SparseNewmark {
         if (dt - factorised).abs() > 1e-9 * factorised {
             return Err(SparseError::StepMismatch { factorised, asked: dt });
         }
-        self.step(s0, f1, s1);
+        match h {
+            Some(h) => self.step_with_history(s0, h, f1, s1),
+            None => self.step(s0, f1, s1),
+        }
         Ok(())
     }
 

@@ -12,7 +12,6 @@ use tttz_node::history::History;
 use tttz_node::interfaces::{Exchange, SupportInterface};
 use tttz_node::{delegate_history, Solver, SolverError};
 use tttz_numerics::sparse::State;
-use tttz_numerics::newmark::{NewmarkCoefficients, NewmarkParameters};
 use tttz_protocol::ports::*;
 use tttz_protocol::{NodeInfo, PortSpec, Role, Setup};
 
@@ -36,7 +35,6 @@ pub struct WinklerSection {
     pub damping_per_area: Vec<f64>,
     /// x positions whose surface displacement is recorded, m.
     pub monitors: Vec<f64>,
-    pub newmark: NewmarkParameters,
 }
 
 impl Default for WinklerSection {
@@ -47,7 +45,6 @@ impl Default for WinklerSection {
             stiffness_per_area: vec![K30_SUBGRADE],
             damping_per_area: vec![SUBGRADE_IMPEDANCE],
             monitors: vec![14.2, 31.7],
-            newmark: NewmarkParameters::default(),
         }
     }
 }
@@ -77,7 +74,7 @@ pub struct KelvinVoigtPoint {
 
 impl KelvinVoigtPoint {
     /// The point's displacement, velocity and acceleration after a step (`dt = 0`: static)
-    /// from `(u0, v0, a0)` with the track side at `(ut, vt)`.
+    /// from `(u0, v0)` with the track side at `(ut, vt)`.
     ///
     /// `C u' + K u = F(t)` with `C = c_g + c_s`, `K = k_g + k_s`, `F = k_s x + c_s x'` is
     /// integrated exactly for `F` linear over the step (`F0 = C v0 + K u0` from the equation
@@ -85,7 +82,7 @@ impl KelvinVoigtPoint {
     /// the trapezoidal rule then rings at the Nyquist frequency (amplification -0.67 at
     /// dt = 10 tau), which the multi-rate coupling was measured to amplify into an instability
     /// at dt_Z = 1.2 ms. The exact solution decays like `exp(-dt / tau)`.
-    pub fn step(&self, _k: &NewmarkCoefficients, dt: f64, ut: f64, vt: f64, (u0, v0, _a0): (f64, f64, f64)) -> (f64, f64, f64) {
+    pub fn step(&self, dt: f64, ut: f64, vt: f64, (u0, v0): (f64, f64)) -> (f64, f64, f64) {
         let stiff = self.k_ground + self.k_support;
         let damp = self.c_ground + self.c_support;
         let f1 = self.k_support * ut + self.c_support * vt;
@@ -111,7 +108,6 @@ pub struct Winkler {
     points_kv: Vec<KelvinVoigtPoint>,
     points: Vec<[f64; 3]>,
     areas: Vec<f64>,
-    coefficients: NewmarkCoefficients,
     dt: f64,
     history: History<State>,
     monitors: Vec<(String, usize)>,
@@ -130,7 +126,6 @@ impl Winkler {
         if s.stiffness_per_area.iter().any(|k| !(*k > 0.0)) || s.damping_per_area.iter().any(|c| !(*c >= 0.0)) {
             return Err(SolverError::config("soil.stiffness_per_area", "stiffness must be positive, damping >= 0"));
         }
-        s.newmark.validate().map_err(|r| SolverError::config("soil.newmark", r))?;
         let port = setup.upstream.iter().find(|p| p.name == TRACK_INTERFACE_DISPLACEMENT).ok_or_else(|| {
             SolverError::config("soil.model", "the winkler soil needs a track node with support points")
         })?;
@@ -166,7 +161,6 @@ impl Winkler {
             points_kv,
             points: port.points.clone(),
             areas: port.areas.clone(),
-            coefficients: NewmarkCoefficients::new(s.newmark, setup.dt),
             dt: setup.dt,
             history,
             monitors,
@@ -195,13 +189,12 @@ impl Solver for Winkler {
     fn trial(&mut self, t: f64, dt: f64, input: &[f64], output: &mut [f64]) -> Result<(), SolverError> {
         let n = self.points.len();
         let (ut, vt) = input.split_at(n);
-        let k = &self.coefficients;
         if dt != 0.0 && (dt - self.dt).abs() > 1e-9 * self.dt {
             return Err(SolverError::Model(format!("the soil is set up for dt = {} s, asked for {dt} s", self.dt)));
         }
         let (current, trial) = self.history.current_and_trial();
         for i in 0..n {
-            let (u, v, a) = self.points_kv[i].step(k, dt, ut[i], vt[i], (current.u[i], current.v[i], current.a[i]));
+            let (u, v, a) = self.points_kv[i].step(dt, ut[i], vt[i], (current.u[i], current.v[i]));
             trial.u[i] = u;
             trial.v[i] = v;
             trial.a[i] = a;

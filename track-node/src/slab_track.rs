@@ -46,9 +46,10 @@ pub struct SlabTrack {
     n_wheels: usize,
     history: History<State>,
     /// The inertia and damping load of the current state (`SparseNewmark::add_history_load`),
-    /// shared by the repeated trials of one step (the contact iterations); cleared whenever the
+    /// shared by the repeated trials of one step (the contact iterations); invalid whenever the
     /// current state changes.
-    history_load: Option<Vec<f64>>,
+    history_load: Vec<f64>,
+    history_load_valid: bool,
     load: Vec<f64>,
     monitors: Vec<Monitor>,
 }
@@ -90,7 +91,8 @@ impl SlabTrack {
             newmark,
             n_wheels,
             history,
-            history_load: None,
+            history_load: vec![0.0; n],
+            history_load_valid: false,
             load: vec![0.0; n],
             monitors,
         })
@@ -191,24 +193,14 @@ impl Solver for SlabTrack {
             }
         }
         let (current, trial) = self.history.current_and_trial();
-        if dt == 0.0 {
-            self.newmark.advance(dt, current, &self.load, trial).map_err(|e| SolverError::Model(format!("track: {e}")))?;
-        } else {
-            let factorised = self.newmark.coefficients().dt;
-            if (dt - factorised).abs() > 1e-9 * factorised {
-                return Err(SolverError::Model(format!("track: factorised for dt = {factorised} s, asked {dt} s")));
-            }
-            let h = match self.history_load.take() {
-                Some(h) => h,
-                None => {
-                    let mut h = vec![0.0; current.u.len()];
-                    self.newmark.add_history_load(current, &mut h);
-                    h
-                }
-            };
-            self.newmark.step_with_history(current, &h, &self.load, trial);
-            self.history_load = Some(h);
+        if dt != 0.0 && !self.history_load_valid {
+            self.history_load.iter_mut().for_each(|v| *v = 0.0);
+            self.newmark.add_history_load(current, &mut self.history_load);
+            self.history_load_valid = true;
         }
+        self.newmark
+            .advance_with_history(dt, current, Some(&self.history_load), &self.load, trial)
+            .map_err(|e| SolverError::Model(format!("track: {e}")))?;
         let s = self.history.trial();
         let (rail_u, rest) = output.split_at_mut(nw);
         let (rail_v, rest) = rest.split_at_mut(nw);
@@ -228,22 +220,22 @@ impl Solver for SlabTrack {
     }
 
     fn accept(&mut self) -> Result<(), SolverError> {
-        self.history_load = None;
+        self.history_load_valid = false;
         self.history.accept()
     }
     fn commit(&mut self) -> Result<(), SolverError> {
-        self.history_load = None;
+        self.history_load_valid = false;
         self.history.commit()
     }
     fn rollback(&mut self) {
-        self.history_load = None;
+        self.history_load_valid = false;
         self.history.rollback()
     }
     fn checkpoint(&self) -> Result<Vec<u8>, SolverError> {
         self.history.checkpoint()
     }
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError> {
-        self.history_load = None;
+        self.history_load_valid = false;
         self.history.restore(bytes)
     }
     fn records(&mut self) -> tttz_protocol::Records {

@@ -501,7 +501,7 @@ impl Continuum {
         let k = *self.newmark.coefficients();
         let [_, current, trial] = &mut self.outside_states;
         for (j, (i, point)) in self.outside.iter().enumerate() {
-            let (u, v, a) = point.step(&k, dt, ut[*i], vt[*i], (current.u[j], current.v[j], current.a[j]));
+            let (u, v, a) = point.step(dt, ut[*i], vt[*i], (current.u[j], current.v[j]));
             (trial.u[j], trial.v[j], trial.a[j]) = (u, v, a);
             (y[*i], yv[*i]) = (u, v);
         }
@@ -535,16 +535,8 @@ impl Continuum {
             }
         }
         let (current, trial) = self.history.current_and_trial();
-        match self.condensation.as_ref().and_then(|c| c.history_load()) {
-            Some(h) if dt != 0.0 => {
-                let factorised = self.newmark.coefficients().dt;
-                if (dt - factorised).abs() > 1e-9 * factorised {
-                    return Err(SolverError::Model(format!("soil: factorised for dt = {factorised} s, asked {dt} s")));
-                }
-                self.newmark.step_with_history(current, h, &self.load, trial)
-            }
-            _ => self.newmark.advance(dt, current, &self.load, trial).map_err(|e| SolverError::Model(format!("soil: {e}")))?,
-        }
+        let h = self.condensation.as_ref().and_then(|c| c.history_load());
+        self.newmark.advance_with_history(dt, current, h, &self.load, trial).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
         let s = self.history.trial();
         for (e, nodes) in self.mesh.elements.iter().enumerate() {
             let op = &self.stress_operators[e];

@@ -161,6 +161,7 @@ impl Session<'_> {
                             ReplyBody::Restored
                         }
                         ControlBody::Finish => ReplyBody::Records(self.solver()?.records()),
+                        ControlBody::Study(request) => ReplyBody::Study(self.solver()?.study(request)?),
                         ControlBody::Shutdown => {
                             self.end.send_control(&ControlReply { seq, body: ReplyBody::Bye })?;
                             return Ok(());

@@ -1,6 +1,6 @@
 //! The solver contract every dynamic node implements (see `PROTOCOL.md`, "State machine").
 
-use tttz_protocol::{NodeInfo, Records, Role, Setup};
+use tttz_protocol::{NodeInfo, Records, Role, Setup, StudyReply, StudyRequest};
 
 /// A subsystem solver: given interface input for a time instant it computes a trial step and
 /// returns interface output. The last trial can be accepted (a sub-step), committed (the new
@@ -24,6 +24,14 @@ pub trait Solver {
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError>;
     /// The committed time histories.
     fn records(&mut self) -> Records;
+    /// A step of the jump-step study between passages; models without one refuse.
+    fn study(&mut self, request: StudyRequest) -> Result<StudyReply, SolverError> {
+        let what = match request {
+            StudyRequest::Settle(_) => "settle",
+            StudyRequest::RestOn { .. } => "rest-on",
+        };
+        Err(SolverError::Model(format!("this model has no {what} step of the jump-step study")))
+    }
 }
 
 /// Builds the solver of the scenario's model for a role.

@@ -1,6 +1,6 @@
 //! What the master algorithm drives: one subsystem, in another process or in this one.
 
-use tttz_protocol::{NodeInfo, Records, Role, Setup};
+use tttz_protocol::{NodeInfo, Records, Role, Setup, StudyReply, StudyRequest};
 
 use crate::error::RunError;
 
@@ -16,6 +16,8 @@ pub trait Subsystem {
     fn checkpoint(&mut self) -> Result<Vec<u8>, RunError>;
     fn restore(&mut self, bytes: Vec<u8>) -> Result<(), RunError>;
     fn finish(&mut self) -> Result<Records, RunError>;
+    /// A step of the jump-step study (settle, rest on the settled surface).
+    fn study(&mut self, request: StudyRequest) -> Result<StudyReply, RunError>;
 }
 
 /// A node's solver running inside the orchestrator's process.
@@ -72,6 +74,10 @@ impl Subsystem for LocalNode {
     }
     fn finish(&mut self) -> Result<Records, RunError> {
         Ok(self.solver.records())
+    }
+    fn study(&mut self, request: StudyRequest) -> Result<StudyReply, RunError> {
+        let r = self.solver.study(request);
+        self.wrap(r)
     }
 }
 

@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::Node;
 use tttz_protocol::link::{self, Ipc, OrchestratorEnd, Reply};
 use tttz_protocol::{
-    cleanup, Command, ControlBody, NodeInfo, Records, ReplyBody, Role, RunId, Setup, PROTOCOL_VERSION,
+    cleanup, Command, ControlBody, NodeInfo, Records, StudyReply, StudyRequest, ReplyBody, Role, RunId, Setup, PROTOCOL_VERSION,
 };
 
 use crate::error::RunError;
@@ -239,6 +239,13 @@ impl Subsystem for ProcessNode {
             other => Err(unexpected(self.role, "Records", &other)),
         }
     }
+
+    fn study(&mut self, request: StudyRequest) -> Result<StudyReply, RunError> {
+        match self.control(ControlBody::Study(request), "a jump-step study request", self.timeout)? {
+            ReplyBody::Study(reply) => Ok(reply),
+            other => Err(unexpected(self.role, "Study", &other)),
+        }
+    }
 }
 
 impl Drop for ProcessNode {
@@ -264,6 +271,7 @@ fn reply_name(body: &ReplyBody) -> &'static str {
         ReplyBody::Checkpoint(_) => "Checkpoint",
         ReplyBody::Restored => "Restored",
         ReplyBody::Records(_) => "Records",
+        ReplyBody::Study(_) => "Study",
         ReplyBody::Bye => "Bye",
         ReplyBody::Error(_) => "Error",
     }

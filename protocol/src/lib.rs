@@ -26,7 +26,8 @@ mod error;
 pub use error::ProtocolError;
 pub use messages::{
     Command, CommandHeader, ControlBody, ControlReply, ControlRequest, NodeHello, NodeInfo,
-    PortSpec, Records, ReplyBody, ReplyHeader, Series, Setup,
+    Cells, PortSpec, Records, ReplyBody, ReplyHeader, RestReport, Series, SettleReport, SettleRequest, Setup,
+    StudyReply, StudyRequest,
 };
 pub use role::Role;
 pub use services::RunId;
@@ -34,4 +35,4 @@ pub use services::RunId;
 /// Version of the wire protocol. A node whose hello carries another version is refused.
 ///
 /// Bump it whenever a header layout, a control message or the message order changes.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;

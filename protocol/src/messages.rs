@@ -91,6 +91,10 @@ pub enum ControlBody {
     Restore(Vec<u8>),
     /// Hand over the recorded time histories. Answered by `ReplyBody::Records`.
     Finish,
+    /// A step of the jump-step study between passages (paper section 4.1), for the nodes that
+    /// take part: answered by `ReplyBody::Study`, or `ReplyBody::Error` from a node that has
+    /// no such step. Protocol version 2.
+    Study(StudyRequest),
     /// Release everything and exit with status 0. Answered by `ReplyBody::Bye`.
     Shutdown,
 }
@@ -137,6 +141,7 @@ pub enum ReplyBody {
     Checkpoint(Vec<u8>),
     Restored,
     Records(Records),
+    Study(StudyReply),
     Bye,
     /// The node failed; it exits with a non-zero status right after sending this.
     Error(String),
@@ -152,6 +157,88 @@ pub struct NodeHello {
     pub pid: u32,
 }
 
+/// The jump-step study's requests between two passages.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub enum StudyRequest {
+    /// To the settlement node after a passage: extract the load cycles of the passage from the
+    /// deviator stresses it received, choose the jump step's number of cycles (Steps 3-4, Eq. 13)
+    /// and add its plastic strain to the state (Checkpoint then saves it).
+    Settle(SettleRequest),
+    /// To the track node: the soil surface settles by `settlement` (m, downward positive, one
+    /// value per support point of its `track_interface_displacement` port); find the track's
+    /// static equilibrium under its own weight on the settled surface with unilateral contact
+    /// (Step 5).
+    RestOn { settlement: Vec<f64> },
+}
+
+/// What the settlement node needs besides the stresses: where the wheels were when.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SettleRequest {
+    /// Times of the committed soil steps, s.
+    pub times: Vec<f64>,
+    /// x of every wheelset at each of `times`, m: `times.len()` rows of `wheelsets` values.
+    pub wheelset_x: Vec<f64>,
+    pub wheelsets: usize,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub enum StudyReply {
+    Settled(SettleReport),
+    Rested(RestReport),
+}
+
+/// One jump step of the settlement node.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct SettleReport {
+    /// Load cycles of this jump step (ΔN_k) and in total after it (N_p(k)).
+    pub cycles: u64,
+    pub total_cycles: u64,
+    /// The study has reached its total number of cycles.
+    pub done: bool,
+    /// Largest settlement increment of the step over the surface, m, and whether even one
+    /// cycle exceeded the threshold.
+    pub max_increment: f64,
+    pub threshold_exceeded: bool,
+    /// Load cycles the passage gave each element.
+    pub cycles_per_passage: usize,
+    /// Surface columns: (x, y), m; settlement per column, m; and per column and layer, m.
+    pub columns: Vec<[f64; 2]>,
+    pub settlement: Vec<f64>,
+    pub layers: Vec<String>,
+    pub layer_settlement: Vec<Vec<f64>>,
+    /// Per element: accumulated plastic strain (-), and the passage's representative
+    /// deviator stress (Pa).
+    pub strain: Vec<f64>,
+    pub stress: Vec<f64>,
+}
+
+/// The track at rest on the settled soil.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct RestReport {
+    /// x of the rail nodes, m, and each rail's deflection there relative to the track on the
+    /// unsettled surface, m, downward positive: the settlement-induced irregularity.
+    pub rail_x: Vec<f64>,
+    pub rails: [Vec<f64>; 2],
+    /// Per support point: the gap between baseplate and settled soil, m (0 where in contact).
+    pub gaps: Vec<f64>,
+    pub newton_iterations: usize,
+}
+
+/// Geometry of the volume cells (soil elements) behind a per-cell port: what the settlement
+/// node needs for the layerwise summation over depth (Eq. 10a).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Cells {
+    /// Height of each cell, m.
+    pub heights: Vec<f64>,
+    /// Each cell's material layer, an index into `layers` (names such as `surface`, `subsoil`).
+    pub layer: Vec<u16>,
+    pub layers: Vec<String>,
+    /// Each cell's surface column, an index into `columns`: the column's (x, y) at the
+    /// surface, m.
+    pub column: Vec<u32>,
+    pub columns: Vec<[f64; 2]>,
+}
+
 /// One named segment of a node's input or output vector.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PortSpec {
@@ -163,12 +250,15 @@ pub struct PortSpec {
     pub points: Vec<[f64; 3]>,
     /// Area each entry stands for, m² (support points), or empty.
     pub areas: Vec<f64>,
+    /// For per-cell ports (`soil_deviator_stress`): the cells' geometry. Protocol version 2.
+    #[serde(default)]
+    pub cells: Option<Cells>,
 }
 
 impl PortSpec {
     /// A port without geometry.
     pub fn new(name: impl Into<String>, len: usize) -> Self {
-        PortSpec { name: name.into(), len, points: Vec::new(), areas: Vec::new() }
+        PortSpec { name: name.into(), len, points: Vec::new(), areas: Vec::new(), cells: None }
     }
 }
 

@@ -1,9 +1,25 @@
-//! The settlement node: builds the solver of the scenario's `[settlement]` model.
+//! The settlement node: the long-term plastic settlement of the soil under repeated train
+//! passages (paper sections 3 and 4).
+//!
+//! - [`li_selig`]: the Li-Selig cumulative plastic strain, Eq. 8, time and strain hardening;
+//! - [`cycles`]: load cycles per bogie from a deviator-stress history (section 3.3);
+//! - [`layerwise`]: settlement by summation over depth per surface column (Eqs. 10a, 11b);
+//! - [`jump_step`]: the adaptive jump step, Eq. 13 and section 4.1 Steps 3-4;
+//! - [`node`]: the solver the node serves (`model = "li_selig"`).
+
+pub mod cycles;
+pub mod jump_step;
+pub mod layerwise;
+pub mod li_selig;
+pub mod node;
 
 use tttz_node::{Solver, SolverError};
 use tttz_protocol::{Role, Setup};
 
 /// The node's model factory (the `Factory` its binary serves).
 pub fn build(role: Role, setup: &Setup) -> Result<Box<dyn Solver>, SolverError> {
-    tttz_node::models::build_common_or_refuse(role, setup, &[])
+    match setup.model.as_str() {
+        "li_selig" => Ok(Box::new(node::Settlement::new(setup)?)),
+        _ => tttz_node::models::build_common_or_refuse(role, setup, &["li_selig"]),
+    }
 }

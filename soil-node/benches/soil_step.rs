@@ -29,7 +29,7 @@ fn main() {
         model: "continuum".into(),
         section,
         interfaces: "support_stiffness_per_area = 4.5e9\ntrack_soil_exchange = \"displacement\"\n".into(),
-        upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas }],
+        upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None }],
     };
     let t0 = Instant::now();
     let mut soil = Continuum::new(&setup).expect("soil");

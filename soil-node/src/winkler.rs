@@ -86,6 +86,10 @@ impl KelvinVoigtPoint {
         let stiff = self.k_ground + self.k_support;
         let damp = self.c_ground + self.c_support;
         let f1 = self.k_support * ut + self.c_support * vt;
+        if stiff <= 0.0 {
+            // A point without area (a void under the track): nothing to move.
+            return (0.0, 0.0, 0.0);
+        }
         if dt == 0.0 {
             return (f1 / stiff, 0.0, 0.0);
         }
@@ -172,7 +176,7 @@ impl Winkler {
 impl Solver for Winkler {
     fn info(&self) -> NodeInfo {
         let n = self.points.len();
-        let port = |name: &str| PortSpec { name: name.into(), len: n, points: self.points.clone(), areas: self.areas.clone() };
+        let port = |name: &str| PortSpec { name: name.into(), len: n, points: self.points.clone(), areas: self.areas.clone(), cells: None };
         NodeInfo {
             model: "winkler".into(),
             dofs: n,

@@ -23,6 +23,8 @@ pub struct Assembled {
     pub m: Triplets,
     pub c: Triplets,
     pub k: Triplets,
+    /// The stiffness of the members and their connections, without the support springs.
+    pub k_members: Triplets,
     pub supports: Vec<SupportPoint>,
 }
 
@@ -117,12 +119,16 @@ pub fn assemble(s: &SlabTrackSection, support: &SupportInterface, mesh: &TrackMe
             }
         }
     }
-    // Support points on the soil: the track holds the contact springs on its own side.
+    let k_members = k.clone();
+    // Support points on the soil: the track holds the contact springs on its own side. A void
+    // (`support.voids`) keeps its place in the port but stands for no area.
     let np = s.support.points_across;
+    let voids = &s.support.voids;
     let mut supports = Vec::new();
     // The springs the track holds: the support springs, or the Robin springs (interfaces.rs).
     let (ks, cs) = support.track_side();
     let mut add_support = |k: &mut Triplets, c: &mut Triplets, x: f64, y: f64, area: f64, weights: Vec<(usize, f64)>| {
+        let area = if voids.contains(&supports.len()) { 0.0 } else { area };
         add_link(k, &weights, &[], ks * area);
         add_link(c, &weights, &[], cs * area);
         supports.push(SupportPoint { x, y, area, weights });
@@ -146,7 +152,7 @@ pub fn assemble(s: &SlabTrackSection, support: &SupportInterface, mesh: &TrackMe
             }
         }
     }
-    Assembled { m, c, k, supports }
+    Assembled { m, c, k, k_members, supports }
 }
 
 /// Half the lengths of the elements next to node `i`.

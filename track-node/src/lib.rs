@@ -5,10 +5,13 @@
 //! - [`mesh`]: rails, slabs, baseplates as beams, and the shape-function interpolation that
 //!   couples meshes of different size;
 //! - [`assembly`]: element kernels assembled into M, C, K, fasteners, filling layer, supports;
+//! - [`rest_on_settlement`]: the track's own weight on the settled soil with unilateral
+//!   contact (the jump-step study's settlement-to-irregularity step);
 //! - [`slab_track`]: the solver (moving wheel loads, soil coupling, Newmark, static trials).
 
 pub mod assembly;
 pub mod mesh;
+pub mod rest_on_settlement;
 pub mod section;
 pub mod slab_track;
 

@@ -32,6 +32,8 @@ pub struct SlabTrackSection {
     pub rayleigh_alpha: f64,
     pub rayleigh_beta: f64,
     pub newmark: NewmarkParameters,
+    /// Gravitational acceleration for the track's own weight on the settled soil, m/s².
+    pub gravity: f64,
 }
 
 /// CHN60 rail, Table A.3.
@@ -106,6 +108,11 @@ pub struct Baseplate {
 #[serde(deny_unknown_fields, default)]
 pub struct Support {
     pub points_across: usize,
+    /// Support points (indices in the order of the `track_interface_*` ports) that have lost
+    /// contact with the soil: the voids a settled surface leaves under the track (written by the
+    /// jump-step study, paper section 4.1 Step 5). They carry no spring; the track stays
+    /// linear, so a void does not close under the passing train (see README).
+    pub voids: Vec<usize>,
 }
 
 impl Default for SlabTrackSection {
@@ -127,6 +134,7 @@ impl Default for SlabTrackSection {
             rayleigh_alpha: 6.85,
             rayleigh_beta: 1.93e-5,
             newmark: NewmarkParameters::default(),
+            gravity: 9.81,
         }
     }
 }
@@ -158,7 +166,7 @@ impl Default for Baseplate {
 }
 impl Default for Support {
     fn default() -> Self {
-        Support { points_across: 3 }
+        Support { points_across: 3, voids: Vec::new() }
     }
 }
 

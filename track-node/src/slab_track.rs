@@ -16,9 +16,10 @@ use tttz_node::history::History;
 use tttz_node::{Solver, SolverError};
 use tttz_numerics::sparse::{SparseNewmark, State};
 use tttz_protocol::ports::*;
-use tttz_protocol::{NodeInfo, PortSpec, Setup};
+use tttz_protocol::{NodeInfo, PortSpec, Setup, StudyReply, StudyRequest};
 
 use crate::assembly::{assemble, SupportPoint};
+use crate::rest_on_settlement::RestingTrack;
 use crate::mesh::TrackMesh;
 use crate::section::SlabTrackSection;
 use tttz_node::interfaces::{Exchange, SupportInterface};
@@ -52,6 +53,7 @@ pub struct SlabTrack {
     history_load_valid: bool,
     load: Vec<f64>,
     monitors: Vec<Monitor>,
+    resting: RestingTrack,
 }
 
 fn dot(w: &[(usize, f64)], u: &[f64]) -> f64 {
@@ -64,6 +66,11 @@ impl SlabTrack {
         let support = SupportInterface::parse(&setup.interfaces)?;
         let mesh = if rails_only { TrackMesh::rails_only(&section) } else { TrackMesh::new(&section) };
         let a = assemble(&section, &support, &mesh);
+        if let Some(&v) = section.support.voids.iter().find(|&&v| v >= a.supports.len()) {
+            return Err(SolverError::config("track.support.voids", format!("support point {v} does not exist (the track has {})", a.supports.len())));
+        }
+        let resting = RestingTrack::new(&mesh, &a.m, &a.k_members, &a.supports, support.support_stiffness_per_area, section.gravity)
+            .map_err(|e| SolverError::Model(format!("track: {e}")))?;
         let newmark = SparseNewmark::new(&a.m, &a.c, &a.k, section.newmark, setup.dt)
             .map_err(|e| SolverError::Model(format!("track: {e}")))?;
         let n_wheels = setup.upstream.iter().find(|p| p.name == WHEEL_RAIL_FORCE).map_or(0, |p| p.len);
@@ -95,6 +102,7 @@ impl SlabTrack {
             history_load_valid: false,
             load: vec![0.0; n],
             monitors,
+            resting,
         })
     }
 
@@ -125,6 +133,10 @@ impl SlabTrack {
             .sum()
     }
 
+    pub fn resting(&self) -> &RestingTrack {
+        &self.resting
+    }
+
     pub fn trial_state(&self) -> &State {
         self.history.trial()
     }
@@ -139,6 +151,7 @@ impl Solver for SlabTrack {
             len: ns,
             points: self.supports.iter().map(|p| [p.x, p.y, 0.0]).collect(),
             areas: self.supports.iter().map(|p| p.area).collect(),
+            cells: None,
         };
         NodeInfo {
             model: self.model.clone(),
@@ -240,6 +253,16 @@ impl Solver for SlabTrack {
     }
     fn records(&mut self) -> tttz_protocol::Records {
         self.history.records()
+    }
+    fn study(&mut self, request: StudyRequest) -> Result<StudyReply, SolverError> {
+        match request {
+            StudyRequest::RestOn { settlement } => self
+                .resting
+                .rest_on(&settlement)
+                .map(StudyReply::Rested)
+                .map_err(|e| SolverError::Model(format!("track at rest on the settled soil: {e}"))),
+            StudyRequest::Settle(_) => Err(SolverError::Model("the track node has no settle step".into())),
+        }
     }
 }
 

@@ -119,6 +119,10 @@ pub struct Crh2Section {
     pub motor: CarParameters,
     pub trailer: CarParameters,
     pub irregularity: IrregularitySection,
+    /// A further rail profile added to `irregularity`: the rail deformation the settled soil
+    /// causes (written by the jump-step study before each passage, paper section 4.1 Step 5).
+    /// A CSV file with columns `x_m`, `left_m`, `right_m` (positive downward), or none.
+    pub settlement_irregularity: Option<String>,
     pub newmark: NewmarkParameters,
     /// A wheel-rail force above this multiple of the wheel's static load ends the run as
     /// diverged (measured high-speed dynamic factors stay below about 3, Zhai 2020 ch. 9; a
@@ -144,6 +148,7 @@ impl Default for Crh2Section {
             trailer: CarParameters::trailer(),
             divergence_force_ratio: 10.0,
             irregularity: IrregularitySection::default(),
+            settlement_irregularity: None,
             newmark: NewmarkParameters::default(),
         }
     }

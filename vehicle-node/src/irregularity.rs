@@ -116,12 +116,12 @@ impl Irregularity {
                 }
                 Ok(Irregularity { x0: x_min, dx, rails })
             }
-            IrregularitySection::Csv { path } => Self::from_csv(path),
+            IrregularitySection::Csv { path } => Self::from_csv(path, "vehicle.irregularity.path"),
         }
     }
 
-    fn from_csv(path: &str) -> Result<Self, SolverError> {
-        let field = "vehicle.irregularity.path";
+    /// Read columns `x_m`, `left_m`, `right_m` (evenly spaced x); errors name `field`.
+    pub fn from_csv(path: &str, field: &str) -> Result<Self, SolverError> {
         let mut reader = csv::Reader::from_path(path).map_err(|e| SolverError::config(field, format!("{path}: {e}")))?;
         let (mut xs, mut left, mut right) = (Vec::new(), Vec::new(), Vec::new());
         for (line, row) in reader.records().enumerate() {
@@ -155,6 +155,17 @@ impl Irregularity {
         }
         let w = s - i as f64;
         z[i] * (1.0 - w) + z[i + 1] * w
+    }
+
+    /// The sum of two profiles on the finer of their grids over `[x_min, x_max]`.
+    pub fn plus(&self, other: &Irregularity, x_min: f64, x_max: f64) -> Irregularity {
+        let dx = self.dx.min(other.dx);
+        let n = ((x_max - x_min) / dx).ceil() as usize + 1;
+        let rails = [0, 1].map(|r| (0..n).map(|k| {
+            let x = x_min + k as f64 * dx;
+            self.at(r, x) + other.at(r, x)
+        }).collect());
+        Irregularity { x0: x_min, dx, rails }
     }
 
     /// Both rails' samples on the grid, m.
@@ -200,5 +211,14 @@ mod tests {
         let e = Irregularity::new(&IrregularitySection::Csv { path: path.display().to_string() }, 0.0, 2.0).unwrap_err();
         assert!(e.to_string().contains("vehicle.irregularity.path"), "{e}");
         let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn profiles_add_on_the_finer_grid() {
+        let a = Irregularity { x0: 0.0, dx: 0.5, rails: [vec![0.0, 1.0, 2.0, 3.0, 4.0], vec![1.0; 5]] };
+        let b = Irregularity { x0: 0.0, dx: 1.0, rails: [vec![0.0, 10.0, 20.0], vec![0.0, 0.0, 5.0]] };
+        let s = a.plus(&b, 0.0, 2.0);
+        assert!((s.at(0, 1.25) - (2.5 + 12.5)).abs() < 1e-12);
+        assert!((s.at(1, 2.0) - 6.0).abs() < 1e-12);
     }
 }

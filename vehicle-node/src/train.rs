@@ -36,7 +36,11 @@ impl Train {
         let model = TrainModel::new(&section, setup.dt.max(1e-12))?;
         let x_first = model.wheels.iter().map(|w| w.x0).fold(f64::INFINITY, f64::min);
         let x_last = model.wheels.iter().map(|w| w.x0).fold(f64::NEG_INFINITY, f64::max) + section.speed * setup.duration;
-        let irregularity = Irregularity::new(&section.irregularity, x_first - 1.0, x_last + 1.0)?;
+        let mut irregularity = Irregularity::new(&section.irregularity, x_first - 1.0, x_last + 1.0)?;
+        if let Some(path) = &section.settlement_irregularity {
+            let settled = Irregularity::from_csv(path, "vehicle.settlement_irregularity")?;
+            irregularity = irregularity.plus(&settled, x_first - 1.0, x_last + 1.0);
+        }
         let nw = model.wheels.len();
         let mut names = Vec::new();
         for car in 0..section.consist.len() {
@@ -139,7 +143,7 @@ impl Solver for Train {
             model: "crh2".into(),
             dofs: self.model.m.nrows(),
             inputs: vec![PortSpec::new(RAIL_DISPLACEMENT, nw), PortSpec::new(RAIL_VELOCITY, nw)],
-            outputs: vec![PortSpec { name: WHEEL_RAIL_FORCE.into(), len: nw, points, areas: vec![] }, PortSpec::new(WHEEL_POSITION, nw)],
+            outputs: vec![PortSpec { name: WHEEL_RAIL_FORCE.into(), len: nw, points, areas: vec![], cells: None }, PortSpec::new(WHEEL_POSITION, nw)],
             initial_output,
             notes: vec![format!("{} cars ({}), {} wheels, {} m/s", self.section.consist.len(), self.section.consist.join(", "), nw, self.section.speed)],
         }

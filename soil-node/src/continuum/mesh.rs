@@ -107,6 +107,12 @@ pub struct Mesh {
     pub elements: Vec<[usize; 8]>,
     pub zones: Vec<Zone>,
     pub boundary: Vec<BoundaryFace>,
+    /// Each element's surface column (the settlement node sums strain times height over a
+    /// column, Eq. 10a): the columns under the embankment top follow the element rows down
+    /// through the embankment into the ground; the ground beside the embankment has its own.
+    pub column: Vec<u32>,
+    /// (x, y) of each column at its surface, m.
+    pub column_xy: Vec<[f64; 2]>,
     /// Top-surface node rows: for each x plane, the node ids across the embankment top.
     top_rows: Vec<Vec<usize>>,
     xs: Vec<f64>,
@@ -173,6 +179,18 @@ impl Mesh {
         let mut boundary = Vec::new();
         let ground_quads_start = (emb_rows.len() - 1) * ne;
         let ground_cols = ground_y.len() - 1;
+        let columns_per_slice = ne + 2 * ns;
+        let mut column = Vec::new();
+        let mut column_xy = Vec::new();
+        for ix in 0..nx {
+            let xc = 0.5 * (xs[ix] + xs[ix + 1]);
+            for j in 0..ne {
+                column_xy.push([xc, 0.5 * (s[j] + s[j + 1]) * g.top_half_width]);
+            }
+            for jg in (0..ns).chain(ns + ne..ground_cols) {
+                column_xy.push([xc, 0.5 * (ground_y[jg] + ground_y[jg + 1])]);
+            }
+        }
         for ix in 0..nx {
             for (q, [a, b, c, d]) in quads.iter().copied().enumerate() {
                 let e = [id(ix, a), id(ix + 1, a), id(ix + 1, b), id(ix, b), id(ix, d), id(ix + 1, d), id(ix + 1, c), id(ix, c)];
@@ -181,6 +199,13 @@ impl Mesh {
                 let el = elements.len();
                 elements.push(e);
                 zones.push(zone);
+                let col = if q < ground_quads_start {
+                    q % ne
+                } else {
+                    let jg = (q - ground_quads_start) % ground_cols;
+                    if jg < ns { ne + jg } else if jg < ns + ne { jg - ns } else { jg }
+                };
+                column.push((ix * columns_per_slice + col) as u32);
                 let face_area = |p: [usize; 4]| quad_area(&nodes, p);
                 if ix == 0 {
                     let f = [e[0], e[3], e[7], e[4]];
@@ -210,7 +235,14 @@ impl Mesh {
         }
         let top_rows = (0..=nx).map(|ix| emb_rows[0].iter().map(|&c| id(ix, c)).collect()).collect();
         let top_ys = s.iter().map(|si| si * g.top_half_width).collect();
-        Mesh { nodes, elements, zones, boundary, top_rows, xs, top_ys }
+        Mesh { nodes, elements, zones, boundary, column, column_xy, top_rows, xs, top_ys }
+    }
+
+    /// Height of element `e` (mean depth of its bottom face minus that of its top face), m.
+    pub fn element_height(&self, e: usize) -> f64 {
+        let x = self.element_coordinates(e);
+        let mean = |r: std::ops::Range<usize>| x[r].iter().map(|p| p[2]).sum::<f64>() / 4.0;
+        (mean(4..8) - mean(0..4)).abs()
     }
 
     /// Bilinear weights of the top-surface nodes at `(x, y)`, for the z DOF: `[(node, w); 4]`.

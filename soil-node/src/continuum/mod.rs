@@ -24,7 +24,7 @@ use tttz_numerics::newmark::NewmarkParameters;
 use tttz_numerics::ordering::nested_dissection;
 use tttz_numerics::sparse::{SparseNewmark, State, Triplets};
 use tttz_protocol::ports::*;
-use tttz_protocol::{NodeInfo, PortSpec, Role, Setup};
+use tttz_protocol::{Cells, NodeInfo, PortSpec, Role, Setup};
 
 use crate::winkler::{KelvinVoigtPoint, K30_SUBGRADE, SUBGRADE_IMPEDANCE};
 use condensation::Condensation;
@@ -370,10 +370,24 @@ fn vertical(w: &[(usize, f64); 4], u: &[f64]) -> f64 {
     w.iter().map(|(n, c)| c * u[3 * n + 2]).sum()
 }
 
+impl Continuum {
+    /// The elements' geometry for the settlement node.
+    fn cells(&self) -> Cells {
+        let m = &self.mesh;
+        Cells {
+            heights: (0..m.elements.len()).map(|e| m.element_height(e)).collect(),
+            layer: m.zones.iter().map(|z| Zone::ALL.iter().position(|a| a == z).unwrap_or(0) as u16).collect(),
+            layers: Zone::ALL.iter().map(|z| z.as_str().to_string()).collect(),
+            column: m.column.clone(),
+            columns: m.column_xy.clone(),
+        }
+    }
+}
+
 impl Solver for Continuum {
     fn info(&self) -> NodeInfo {
         let n = self.points.len();
-        let port = |name: &str| PortSpec { name: name.into(), len: n, points: self.points.clone(), areas: self.areas.clone() };
+        let port = |name: &str| PortSpec { name: name.into(), len: n, points: self.points.clone(), areas: self.areas.clone(), cells: None };
         let ne = self.mesh.elements.len();
         let centroids = (0..ne)
             .map(|e| {
@@ -390,7 +404,7 @@ impl Solver for Continuum {
                 Exchange::Robin => vec![port(SOIL_INTERFACE_LOAD)],
             }
             .into_iter()
-            .chain([PortSpec { name: SOIL_DEVIATOR_STRESS.into(), len: ne, points: centroids, areas: vec![] }])
+            .chain([PortSpec { name: SOIL_DEVIATOR_STRESS.into(), len: ne, points: centroids, areas: vec![], cells: Some(self.cells()) }])
             .collect(),
             initial_output: vec![0.0; self.interface_len() + ne],
             notes: vec![format!(
@@ -566,7 +580,7 @@ mod tests {
             model: "continuum".into(),
             section: section.into(),
             interfaces: "support_stiffness_per_area = 4.5e9\ntrack_soil_exchange = \"displacement\"\n".into(),
-            upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas }],
+            upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None }],
         }
     }
 

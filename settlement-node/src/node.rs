@@ -1,0 +1,291 @@
+//! The settlement node's solver (`model = "li_selig"`): collects the soil's deviator stress per
+//! element through a passage, and on the study's `Settle` request turns it into a jump step
+//! (paper section 4.1, Steps 2-4): load cycles per bogie ([`cycles`]), one representative
+//! stress per element, Li-Selig strain ([`li_selig`]) over the chosen ΔN_k ([`jump_step`]),
+//! settlement by layerwise summation ([`layerwise`]).
+//!
+//! Its committed state, what a checkpoint carries from one passage to the next, is the
+//! accumulated strain per element and the cycle count N_p; the stress history is per passage.
+//!
+//! The stress the soil publishes at a soil step may be that of the step before (a condensed
+//! soil, PROTOCOL.md): one soil step (1.2 ms, 0.1 m of travel at 300 km/h) against bogie
+//! windows of about 0.1 s, so the samples are taken at the times they arrive.
+//!
+//! [`cycles`]: crate::cycles
+//! [`li_selig`]: crate::li_selig
+//! [`jump_step`]: crate::jump_step
+//! [`layerwise`]: crate::layerwise
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+use tttz_node::{Solver, SolverError};
+use tttz_protocol::ports::SOIL_DEVIATOR_STRESS;
+use tttz_protocol::{NodeInfo, PortSpec, Records, SettleReport, SettleRequest, Setup, StudyReply, StudyRequest};
+
+use crate::cycles::{bogie_cycles, representative_stress};
+use crate::jump_step::{Accumulation, JumpSettings};
+use crate::layerwise::{Cell, Columns};
+use crate::li_selig::{Hardening, LiSelig};
+
+/// `[settlement]` of the scenario.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SettlementSection {
+    pub model: Option<String>,
+    /// Li-Selig parameters per soil layer, by the layer names the soil node gives its cells.
+    pub layers: BTreeMap<String, LiSelig>,
+    /// Settlement increment threshold ΔS per jump step, m (paper section 4.1: 0.2 mm).
+    pub threshold: f64,
+    /// Largest ΔN_k, load cycles (paper: 15,625 trains of 32 axles = 500,000).
+    pub max_cycles_per_step: u64,
+    /// Total load cycles N_T of the study (paper: 6,408,441 after 30 jump steps).
+    pub total_cycles: u64,
+    /// `time` (Eq. 13a, the paper's) or `strain` hardening between jump steps.
+    pub hardening: Hardening,
+    /// Wheelsets per bogie (CRH2: 2); consecutive wheelsets, front first, form the bogies.
+    pub wheelsets_per_bogie: usize,
+}
+
+/// Li-Selig parameters per layer: a, b, m from the paper's Table A.5 for the four layers it
+/// gives. The rest are assumptions (README "Assumed parameters"):
+/// - subsoil: Li & Selig (1996) Table 2 for lean clay (CL), a = 1.1 %, b = 0.16, m = 2.0;
+/// - abutment (concrete): no plastic strain (a = 0);
+/// - static strengths σ_s (not in the paper, "from [26,43]"): unconfined compressive strength
+///   of well-compacted graded crushed stone about 400 kPa (surface layer and gravel wedge),
+///   compacted subgrade fill 300 kPa (bed bottom) and 200 kPa (body), medium clay 100 kPa
+///   (subsoil; Terzaghi, Peck and Mesri 1996, Table 11.4: medium clay 50-100 kPa).
+pub fn default_layers() -> BTreeMap<String, LiSelig> {
+    let l = |a_percent: f64, b: f64, m: f64, static_strength: f64| LiSelig { a_percent, b, m, static_strength };
+    BTreeMap::from([
+        ("surface".to_string(), l(0.52, 0.15, 1.49, 400e3)),
+        ("bed_bottom".to_string(), l(0.39, 0.11, 1.45, 300e3)),
+        ("body".to_string(), l(0.85, 0.14, 1.16, 200e3)),
+        ("gravel".to_string(), l(0.52, 0.15, 1.47, 400e3)),
+        ("subsoil".to_string(), l(1.1, 0.16, 2.0, 100e3)),
+        ("abutment".to_string(), l(0.0, 0.15, 1.0, 30e6)),
+    ])
+}
+
+impl Default for SettlementSection {
+    fn default() -> Self {
+        let j = JumpSettings::default();
+        SettlementSection {
+            model: None,
+            layers: default_layers(),
+            threshold: j.threshold,
+            max_cycles_per_step: j.max_cycles_per_step,
+            total_cycles: j.total_cycles,
+            hardening: j.hardening,
+            wheelsets_per_bogie: 2,
+        }
+    }
+}
+
+impl SettlementSection {
+    pub fn parse(text: &str) -> Result<Self, SolverError> {
+        let mut s: SettlementSection = toml::from_str(text).map_err(|e| SolverError::config("settlement", e.message().to_string()))?;
+        // Layers the scenario names replace the defaults one by one; the others stay.
+        let mut layers = default_layers();
+        layers.append(&mut s.layers);
+        s.layers = layers;
+        for (name, l) in &s.layers {
+            l.validate().map_err(|reason| SolverError::config(format!("settlement.layers.{name}"), reason))?;
+        }
+        if !(s.threshold > 0.0) {
+            return Err(SolverError::config("settlement.threshold", "must be a positive settlement increment, m"));
+        }
+        if s.max_cycles_per_step == 0 || s.total_cycles == 0 {
+            return Err(SolverError::config("settlement.max_cycles_per_step", "max_cycles_per_step and total_cycles must be at least 1"));
+        }
+        if s.wheelsets_per_bogie == 0 {
+            return Err(SolverError::config("settlement.wheelsets_per_bogie", "must be at least 1"));
+        }
+        Ok(s)
+    }
+
+    pub fn jump_settings(&self) -> JumpSettings {
+        JumpSettings { threshold: self.threshold, max_cycles_per_step: self.max_cycles_per_step, total_cycles: self.total_cycles, hardening: self.hardening }
+    }
+}
+
+pub struct Settlement {
+    section: SettlementSection,
+    /// Per element: its Li-Selig model, centroid x, m.
+    models: Vec<LiSelig>,
+    x: Vec<f64>,
+    columns: Columns,
+    column_xy: Vec<[f64; 2]>,
+    layer_names: Vec<String>,
+    /// The passage's stress samples, element-major after `finish_passage`: committed samples
+    /// (time, stress per element), and the pending trial.
+    times: Vec<f64>,
+    samples: Vec<f32>,
+    pending: Option<(f64, Vec<f64>)>,
+    state: Accumulation,
+    committed: Accumulation,
+}
+
+impl Settlement {
+    pub fn new(setup: &Setup) -> Result<Self, SolverError> {
+        let section = SettlementSection::parse(&setup.section)?;
+        let port = setup
+            .upstream
+            .iter()
+            .find(|p| p.name == SOIL_DEVIATOR_STRESS)
+            .ok_or_else(|| SolverError::config("settlement.model", "the settlement node needs a soil node that publishes soil_deviator_stress"))?;
+        let cells = port
+            .cells
+            .as_ref()
+            .ok_or_else(|| SolverError::config("soil.model", "the soil node does not describe its elements (cells) on soil_deviator_stress"))?;
+        let n = port.len;
+        if cells.heights.len() != n || cells.layer.len() != n || cells.column.len() != n || port.points.len() != n {
+            return Err(SolverError::Model(format!("soil_deviator_stress: cell geometry for {} of {n} elements", cells.heights.len())));
+        }
+        let mut models = Vec::with_capacity(n);
+        for &l in &cells.layer {
+            let name = cells.layers.get(l as usize).ok_or_else(|| SolverError::Model(format!("soil cell layer {l} has no name")))?;
+            let model = section
+                .layers
+                .get(name)
+                .ok_or_else(|| SolverError::config(format!("settlement.layers.{name}"), "no Li-Selig parameters for this soil layer"))?;
+            models.push(*model);
+        }
+        let cell_list: Vec<Cell> = (0..n).map(|e| Cell { column: cells.column[e] as usize, height: cells.heights[e], layer: cells.layer[e] as usize }).collect();
+        let columns = Columns::new(&cell_list, cells.layers.len());
+        Ok(Settlement {
+            models,
+            x: port.points.iter().map(|p| p[0]).collect(),
+            columns,
+            column_xy: cells.columns.clone(),
+            layer_names: cells.layers.clone(),
+            times: Vec::new(),
+            samples: Vec::new(),
+            pending: None,
+            state: Accumulation::new(n),
+            committed: Accumulation::new(n),
+            section,
+        })
+    }
+
+    fn n(&self) -> usize {
+        self.models.len()
+    }
+
+    /// When each wheelset passes `x`, by linear interpolation of its recorded positions (the
+    /// train moves forward, +x); None if it does not get there within the record.
+    fn passage_time(r: &SettleRequest, wheelset: usize, x: f64) -> Option<f64> {
+        let w = r.wheelsets;
+        let at = |i: usize| r.wheelset_x[i * w + wheelset];
+        (1..r.times.len()).find_map(|i| {
+            let (a, b) = (at(i - 1), at(i));
+            (a <= x && x < b).then(|| r.times[i - 1] + (x - a) / (b - a) * (r.times[i] - r.times[i - 1]))
+        })
+    }
+
+    /// Steps 2-4 of the jump-step loop on the passage just run.
+    pub fn settle(&mut self, r: &SettleRequest) -> Result<SettleReport, SolverError> {
+        let n = self.n();
+        let steps = self.times.len();
+        if steps < 2 {
+            return Err(SolverError::Model("settle: the passage recorded fewer than two soil steps".into()));
+        }
+        if r.wheelsets == 0 || r.wheelset_x.len() != r.times.len() * r.wheelsets {
+            return Err(SolverError::Model(format!("settle: {} wheelset positions for {} times of {} wheelsets", r.wheelset_x.len(), r.times.len(), r.wheelsets)));
+        }
+        let dt = (self.times[steps - 1] - self.times[0]) / (steps - 1) as f64;
+        let per_bogie = self.section.wheelsets_per_bogie;
+        let mut stress = vec![0.0; n];
+        let mut cycles_per_passage = 0;
+        let mut history = vec![0.0; steps];
+        for e in 0..n {
+            let bogies: Vec<(f64, f64)> = (0..r.wheelsets / per_bogie)
+                .filter_map(|b| {
+                    let first = Self::passage_time(r, b * per_bogie, self.x[e])?;
+                    let last = Self::passage_time(r, b * per_bogie + per_bogie - 1, self.x[e])?;
+                    Some((first.min(last), first.max(last)))
+                })
+                .collect();
+            for (k, h) in history.iter_mut().enumerate() {
+                *h = self.samples[k * n + e] as f64;
+            }
+            let amplitudes = bogie_cycles(&history, self.times[0], dt, &bogies);
+            cycles_per_passage = cycles_per_passage.max(amplitudes.len());
+            stress[e] = representative_stress(&amplitudes, self.models[e].m);
+        }
+        let settings = self.section.jump_settings();
+        let step = self.state.jump(&self.models, &stress, &self.columns, &settings);
+        let settlement = self.state.settlement(&self.columns);
+        self.committed = self.state.clone();
+        Ok(SettleReport {
+            cycles: step.cycles,
+            total_cycles: self.state.cycles,
+            done: self.state.done(&settings),
+            max_increment: step.max_increment,
+            threshold_exceeded: step.threshold_exceeded,
+            cycles_per_passage,
+            columns: self.column_xy.clone(),
+            settlement,
+            layers: self.layer_names.clone(),
+            layer_settlement: self.columns.layer_settlement(&self.state.strain),
+            strain: self.state.strain.clone(),
+            stress,
+        })
+    }
+}
+
+impl Solver for Settlement {
+    fn info(&self) -> NodeInfo {
+        NodeInfo {
+            model: "li_selig".into(),
+            dofs: 0,
+            inputs: vec![PortSpec::new(SOIL_DEVIATOR_STRESS, self.n())],
+            outputs: vec![],
+            initial_output: vec![],
+            notes: vec![format!("{} soil elements in {} surface columns", self.n(), self.columns.n_columns())],
+        }
+    }
+
+    fn trial(&mut self, t: f64, _dt: f64, input: &[f64], _output: &mut [f64]) -> Result<(), SolverError> {
+        self.pending = Some((t, input.to_vec()));
+        Ok(())
+    }
+    fn accept(&mut self) -> Result<(), SolverError> {
+        self.commit()
+    }
+    fn commit(&mut self) -> Result<(), SolverError> {
+        if let Some((t, s)) = self.pending.take() {
+            // A static start arrives at t = 0 before the first step: it is the baseline, and
+            // the cycle extraction measures from the record's minimum anyway.
+            self.times.push(t);
+            self.samples.extend(s.iter().map(|&v| v as f32));
+        }
+        Ok(())
+    }
+    fn rollback(&mut self) {
+        self.pending = None;
+    }
+    fn checkpoint(&self) -> Result<Vec<u8>, SolverError> {
+        bincode::serde::encode_to_vec(&self.committed, bincode::config::standard()).map_err(|e| SolverError::Model(format!("settlement checkpoint: {e}")))
+    }
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError> {
+        let (state, _): (Accumulation, usize) =
+            bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| SolverError::Model(format!("settlement checkpoint: {e}")))?;
+        if state.strain.len() != self.n() {
+            return Err(SolverError::Model(format!("settlement checkpoint holds {} elements, the soil has {}", state.strain.len(), self.n())));
+        }
+        self.committed = state.clone();
+        self.state = state;
+        Ok(())
+    }
+    /// Nothing per time step: the jump step's results come back with `Settle`.
+    fn records(&mut self) -> Records {
+        Records::default()
+    }
+    fn study(&mut self, request: StudyRequest) -> Result<StudyReply, SolverError> {
+        match request {
+            StudyRequest::Settle(r) => Ok(StudyReply::Settled(self.settle(&r)?)),
+            StudyRequest::RestOn { .. } => Err(SolverError::Model("the settlement node has no rest-on step".into())),
+        }
+    }
+}

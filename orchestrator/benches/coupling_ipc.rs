@@ -64,7 +64,7 @@ fn coupled(transport: Transport, n_tm: u32, reps: usize) -> (f64, f64) {
     let mut iterations = 0.0;
     for r in 0..reps {
         let out = std::env::temp_dir().join(format!("tttz-bench-{}-{r}", std::process::id()));
-        let outcome = run(&scenario, &RunOptions { out_dir: Some(out.clone()), progress: false })
+        let outcome = run(&scenario, &RunOptions { out_dir: Some(out.clone()), progress: false, multi: None })
             .unwrap_or_else(|(e, _)| panic!("bench run failed: {e}"));
         times.push(outcome.summary.wall_seconds);
         iterations = outcome.summary.track_soil.map(|t| t.mean_iterations).unwrap_or(0.0);

@@ -32,7 +32,7 @@ fn main() {
         scenario.duration = duration;
         scenario.windows = (duration / scenario.dt_z()).round() as usize;
         let out = std::env::temp_dir().join(format!("tttz-passage-{}-{n_tm}", std::process::id()));
-        let outcome = run(&scenario, &RunOptions { out_dir: Some(out.clone()), progress: false })
+        let outcome = run(&scenario, &RunOptions { out_dir: Some(out.clone()), progress: false, multi: None })
             .unwrap_or_else(|(e, _)| panic!("N_TM = {n_tm}: {e}"));
         let s = &outcome.summary;
         let share = |role: &str| s.nodes.iter().find(|n| format!("{:?}", n.role).to_lowercase() == role).map_or(0.0, |n| n.seconds / s.wall_seconds * 100.0);

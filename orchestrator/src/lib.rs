@@ -12,6 +12,7 @@ pub mod multirate;
 pub mod results;
 pub mod run;
 pub mod scenario;
+pub mod study;
 pub mod subsystem;
 pub mod supervisor;
 pub mod wiring;

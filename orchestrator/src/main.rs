@@ -24,9 +24,18 @@ enum Cmd {
         /// Output folder (default: the scenario's run.output, else results/<run id>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Simulate only this many seconds (rounded to whole soil steps), e.g. a first look.
+        /// Simulate only this many seconds of one passage (rounded to whole soil steps), e.g. a
+        /// first look; a study then runs that one passage and no jump steps.
         #[arg(long)]
         duration: Option<f64>,
+        /// Run one passage of a study scenario, without jump steps.
+        #[arg(long)]
+        passage: bool,
+    },
+    /// Continue an interrupted study from its last finished jump step.
+    Resume {
+        /// The study's output folder.
+        dir: PathBuf,
     },
     /// Print a built-in scenario (default: "default"), to save and edit.
     DefaultScenario { name: Option<String> },
@@ -36,12 +45,54 @@ enum Cmd {
     Check { file: PathBuf },
 }
 
+/// Run or resume the jump-step study of `scenario` in `dir`.
+fn study(scenario: &Scenario, dir: &std::path::Path, resume: bool) -> ExitCode {
+    match orchestrator::study::run_study(scenario, dir, resume, std::io::stderr().is_terminal()) {
+        Ok(outcome) => {
+            let s = &outcome.summary;
+            println!("results: {}", outcome.dir.display());
+            if let Some(last) = s.jump_steps.last() {
+                println!(
+                    "study {}: {} jump steps, {} load cycles; settlement A {:.3} mm, B {:.3} mm, max {:.3} mm; bending angle {:.3} per mille; {:.0} s",
+                    s.status,
+                    s.jump_steps.len(),
+                    s.total_cycles,
+                    last.settlement_a_mm,
+                    last.settlement_b_mm,
+                    last.max_settlement_mm,
+                    last.bending_angle_permille,
+                    s.wall_seconds
+                );
+            }
+            ExitCode::SUCCESS
+        }
+        Err((e, dir)) => {
+            eprintln!("orchestrator: error: {e}");
+            if let Some(dir) = dir {
+                eprintln!("orchestrator: what was computed is in {}; `orchestrator resume {}` continues", dir.display(), dir.display());
+            }
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let filter = tracing_subscriber::EnvFilter::try_from_env("TTTZ_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr())).init();
     let cli = Cli::parse();
-    match cli.command.unwrap_or(Cmd::Run { file: None, out: None, duration: None }) {
+    match cli.command.unwrap_or(Cmd::Run { file: None, out: None, duration: None, passage: false }) {
+        Cmd::Resume { dir } => {
+            let path = dir.join("scenario.toml");
+            let scenario = match Scenario::from_file(&path) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("orchestrator: {}: {e}", path.display());
+                    return ExitCode::from(2);
+                }
+            };
+            study(&scenario, &dir, true)
+        }
         Cmd::DefaultScenario { name } => match built_in(name.as_deref().unwrap_or("default")) {
             Some(text) => {
                 print!("{text}");
@@ -75,7 +126,7 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        Cmd::Run { file, out, duration } => {
+        Cmd::Run { file, out, duration, passage } => {
             let named = file.as_ref().filter(|f| !f.exists()).and_then(|f| f.to_str()).and_then(built_in);
             let scenario = match (&file, named) {
                 (Some(f), Some(text)) => match Scenario::parse(text, PathBuf::from(".")) {
@@ -95,13 +146,17 @@ fn main() -> ExitCode {
                 (None, _) => Scenario::default_scenario(),
             };
             let mut scenario = scenario;
+            if scenario.is_study() && !passage && duration.is_none() {
+                let dir = out.or_else(|| scenario.output.clone()).unwrap_or_else(|| PathBuf::from("results").join(tttz_protocol::RunId::fresh().as_str()));
+                return study(&scenario, &dir, false);
+            }
             if let Some(d) = duration {
                 if let Err(e) = scenario.set_duration(d) {
                     eprintln!("orchestrator: --duration: {e}");
                     return ExitCode::from(2);
                 }
             }
-            let options = RunOptions { out_dir: out, progress: std::io::stderr().is_terminal() };
+            let options = RunOptions { out_dir: out, progress: std::io::stderr().is_terminal(), multi: None };
             match run(&scenario, &options) {
                 Ok(outcome) => {
                     let s = &outcome.summary;

@@ -43,7 +43,7 @@ impl ResultsWriter {
     }
 
     /// Open the per-window files once the interface layouts are known.
-    pub fn open_streams(&mut self, soil_ports: &[PortSpec], contact_ports: &[PortSpec], windows: usize, show_progress: bool) -> Result<(), RunError> {
+    pub fn open_streams(&mut self, soil_ports: &[PortSpec], contact_ports: &[PortSpec], windows: usize, show_progress: bool, multi: Option<&indicatif::MultiProgress>) -> Result<(), RunError> {
         let path = self.dir.join("windows.csv");
         let mut w = csv::Writer::from_path(&path).map_err(csv_err(&path))?;
         w.write_record([
@@ -68,6 +68,10 @@ impl ResultsWriter {
         self.interface = Some(w);
         if show_progress {
             let bar = indicatif::ProgressBar::new(windows as u64);
+            let bar = match multi {
+                Some(m) => m.add(bar),
+                None => bar,
+            };
             bar.set_style(
                 indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} windows  {msg}  [{elapsed_precise} < {eta}]")
                     .expect("valid template"),

@@ -7,7 +7,7 @@ use tttz_node::models::chain::MonolithicChains;
 use tttz_protocol::{Records, Role, RunId, Setup};
 
 use crate::error::RunError;
-use crate::multirate::{Graph, MarchStats, Master};
+use crate::multirate::{Graph, MarchStats, Master, Observer, WindowReport};
 use crate::results::{IterationSummary, NodeSummary, ResultsWriter, Summary, Verification};
 use crate::scenario::{Scenario, Transport};
 use crate::subsystem::{local_factory, LocalNode, Subsystem};
@@ -19,12 +19,41 @@ pub struct RunOptions {
     pub out_dir: Option<PathBuf>,
     /// Show a progress bar on stderr (when it is a terminal).
     pub progress: bool,
+    /// Put the progress bar under this one (a study's bar over jump steps).
+    pub multi: Option<indicatif::MultiProgress>,
 }
 
 /// A finished run: where its files are and what `summary.json` says.
 pub struct RunOutcome {
     pub dir: PathBuf,
     pub summary: Summary,
+    /// What every node recorded.
+    pub records: Vec<(Role, Records)>,
+}
+
+/// What a jump-step study adds to one passage (`study`): called with the running graph after
+/// setup, at every committed window, and after the last window.
+pub trait PassageHook {
+    fn before(&mut self, graph: &mut Graph, master: &Master) -> Result<(), RunError>;
+    fn window(&mut self, report: &WindowReport, master: &Master);
+    fn after(&mut self, graph: &mut Graph, master: &Master) -> Result<(), RunError>;
+}
+
+/// The results writer, and the hook's view of every window.
+struct Observers<'a, 'h> {
+    writer: &'a mut ResultsWriter,
+    hook: Option<&'a mut (dyn PassageHook + 'h)>,
+    master: &'a Master<'a>,
+}
+
+impl Observer for Observers<'_, '_> {
+    fn window(&mut self, report: &WindowReport) -> Result<(), RunError> {
+        self.writer.window(report)?;
+        if let Some(h) = self.hook.as_deref_mut() {
+            h.window(report, self.master);
+        }
+        Ok(())
+    }
 }
 
 /// What a node gets in `Setup`; `upstream` are the outputs of the nodes set up before it.
@@ -48,6 +77,11 @@ pub fn setup_for(scenario: &Scenario, role: Role, upstream: &[tttz_protocol::Por
 /// Run `scenario`. On failure the error comes back together with the output folder, which
 /// holds everything computed up to the fault and a `summary.json` with `status = "failed"`.
 pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<RunOutcome, (RunError, Option<PathBuf>)> {
+    run_passage(scenario, options, None)
+}
+
+/// [`run`], with a study's hook into the running graph.
+pub fn run_passage(scenario: &Scenario, options: &RunOptions, hook: Option<&mut dyn PassageHook>) -> Result<RunOutcome, (RunError, Option<PathBuf>)> {
     let started = Instant::now();
     let run_id = RunId::fresh();
     let dir = options
@@ -58,8 +92,8 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<RunOutcome, (Run
     let mut writer = ResultsWriter::create(&dir, &scenario.text).map_err(|e| (e, None))?;
     let mut nodes: Vec<NodeSummary> = Vec::new();
     let result = match scenario.transport {
-        Transport::Ipc => run_processes(scenario, &run_id, &mut writer, &mut nodes, options),
-        Transport::InProcess => run_local(scenario, &mut writer, &mut nodes, options),
+        Transport::Ipc => run_processes(scenario, &run_id, &mut writer, &mut nodes, options, hook),
+        Transport::InProcess => run_local(scenario, &mut writer, &mut nodes, options, hook),
     };
     writer.finish_progress();
     let mut summary = Summary {
@@ -80,6 +114,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<RunOutcome, (Run
         nodes,
         verification: None,
     };
+    let mut kept = Vec::new();
     let outcome = match result {
         Ok((stats, records)) => {
             for (role, r) in &records {
@@ -99,6 +134,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<RunOutcome, (Run
             summary.verification = verify_chains(scenario, &records);
             summary.static_start_seconds = stats.static_start_seconds;
             summary.windows_seconds = stats.wall_seconds - stats.static_start_seconds;
+            kept = records;
             Ok(())
         }
         Err(e) => {
@@ -112,7 +148,7 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<RunOutcome, (Run
         return Err((outcome.err().unwrap_or(e), Some(dir)));
     }
     match outcome {
-        Ok(()) => Ok(RunOutcome { dir, summary }),
+        Ok(()) => Ok(RunOutcome { dir, summary, records: kept }),
         Err(e) => Err((e, Some(dir))),
     }
 }
@@ -125,6 +161,7 @@ fn run_processes(
     writer: &mut ResultsWriter,
     nodes: &mut Vec<NodeSummary>,
     options: &RunOptions,
+    hook: Option<&mut dyn PassageHook>,
 ) -> Result<Finished, RunError> {
     let mut supervisor = Supervisor::new(run_id.clone())?;
     let mut upstream = Vec::new();
@@ -135,7 +172,7 @@ fn run_processes(
     }
     tracing::info!(pids = ?supervisor.pids(), run = %run_id, "all nodes set up");
     let subsystems: Vec<&mut dyn Subsystem> = supervisor.nodes_mut().map(|n| n as &mut dyn Subsystem).collect();
-    let finished = drive(scenario, subsystems, writer, nodes, options)?;
+    let finished = drive(scenario, subsystems, writer, nodes, options, hook)?;
     supervisor.shutdown();
     Ok(finished)
 }
@@ -145,6 +182,7 @@ fn run_local(
     writer: &mut ResultsWriter,
     nodes: &mut Vec<NodeSummary>,
     options: &RunOptions,
+    hook: Option<&mut dyn PassageHook>,
 ) -> Result<Finished, RunError> {
     let mut locals = Vec::new();
     let mut upstream = Vec::new();
@@ -154,7 +192,7 @@ fn run_local(
         locals.push(node);
     }
     let subsystems: Vec<&mut dyn Subsystem> = locals.iter_mut().map(|n| n as &mut dyn Subsystem).collect();
-    drive(scenario, subsystems, writer, nodes, options)
+    drive(scenario, subsystems, writer, nodes, options, hook)
 }
 
 fn drive(
@@ -163,6 +201,7 @@ fn drive(
     writer: &mut ResultsWriter,
     nodes: &mut Vec<NodeSummary>,
     options: &RunOptions,
+    mut hook: Option<&mut dyn PassageHook>,
 ) -> Result<Finished, RunError> {
     let (mut vehicle, mut track, mut soil, mut settlement) = (None, None, None, None);
     for s in subsystems {
@@ -187,8 +226,17 @@ fn drive(
     let track = track.ok_or_else(|| RunError::Wiring("the graph has no track node".into()))?;
     let mut graph = Graph { vehicle, track, soil, settlement };
     let master = Master::new(scenario, &graph);
-    writer.open_streams(master.soil_interface_ports(), master.contact_ports(), scenario.windows, options.progress)?;
-    let stats = master.march(&mut graph, writer)?;
+    writer.open_streams(master.soil_interface_ports(), master.contact_ports(), scenario.windows, options.progress, options.multi.as_ref())?;
+    if let Some(h) = hook.as_deref_mut() {
+        h.before(&mut graph, &master)?;
+    }
+    let stats = {
+        let mut observers = Observers { writer, hook: hook.as_deref_mut(), master: &master };
+        master.march(&mut graph, &mut observers)?
+    };
+    if let Some(h) = hook.as_deref_mut() {
+        h.after(&mut graph, &master)?;
+    }
     let mut records = Vec::new();
     for s in [graph.vehicle, Some(graph.track), graph.soil, graph.settlement].into_iter().flatten() {
         records.push((s.role(), s.finish()?));

@@ -15,8 +15,9 @@ pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/default.toml");
 pub const CHAINS_SCENARIO: &str = include_str!("../scenarios/chains.toml");
 
 /// Built-in scenarios by name: `orchestrator run NAME`, `orchestrator default-scenario NAME`.
-pub const BUILT_IN: [(&str, &str, &str); 5] = [
-    ("default", DEFAULT_SCENARIO, "the paper's case: one passage of 3 CRH2 cars over the bridge-embankment transition zone (3D soil)"),
+pub const BUILT_IN: [(&str, &str, &str); 6] = [
+    ("default", DEFAULT_SCENARIO, "the paper's study: 30 jump steps (6.4 million load cycles) of 3 CRH2 cars over the bridge-embankment transition zone (3D soil)"),
+    ("quick", include_str!("../scenarios/quick.toml"), "a first look at the study: 1 car, coarse 3D soil, 100,000 load cycles (about a minute)"),
     ("chains", CHAINS_SCENARIO, "coupling verification: three mass-spring-damper chains, checked against a monolithic solve"),
     ("track-winkler", include_str!("../scenarios/track-winkler.toml"), "3 CRH2 cars on CRTS III slab track on a Winkler soil, first 0.1 s"),
     ("track-continuum", include_str!("../scenarios/track-continuum.toml"), "3 CRH2 cars on CRTS III slab track on the 3D transition zone, first 0.01 s"),
@@ -62,6 +63,36 @@ struct RawScenario {
     track: Option<toml::Table>,
     soil: Option<toml::Table>,
     settlement: Option<toml::Table>,
+    #[serde(default)]
+    study: StudySettings,
+}
+
+/// `[study]`: what the jump-step study reports after each jump step (the settlement model's own
+/// parameters are in `[settlement]`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StudySettings {
+    /// The paper's observation points A (transition subgrade) and B (normal subgrade), x in m
+    /// under the track centre.
+    pub point_a: f64,
+    pub point_b: f64,
+    /// x range of the TQI (Eq. 20), m: the paper takes the transition zone's length.
+    pub tqi_x: [f64; 2],
+    /// Chord of the bending angle, m (one CRTS III slab, 5.6 m; see tttz-analysis).
+    pub bending_chord: f64,
+    /// Jump steps after which the study stops even if N_T is not reached.
+    pub max_jump_steps: usize,
+    /// A void under the track (the track at rest lifts off the settled soil) whose gap is
+    /// smaller than this, m, closes under every axle (the slab track deflects about 0.1-0.2 mm
+    /// under a wheel load); only larger voids run the next passage without support. The track
+    /// and soil stay linear, so a void is either open or closed for a whole passage.
+    pub void_closure_gap: f64,
+}
+
+impl Default for StudySettings {
+    fn default() -> Self {
+        StudySettings { point_a: 14.2, point_b: 31.7, tqi_x: [3.0, 23.0], bending_chord: tttz_analysis::bending_angle::DEFAULT_CHORD, max_jump_steps: 200, void_closure_gap: 1e-4 }
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -160,6 +191,7 @@ pub struct Scenario {
     pub base_dir: PathBuf,
     /// The scenario text as given, saved with the results.
     pub text: String,
+    pub study: StudySettings,
 }
 
 impl Scenario {
@@ -176,6 +208,16 @@ impl Scenario {
         self.windows = windows as usize;
         self.duration = self.windows as f64 * self.dt_z();
         Ok(())
+    }
+
+    /// A scenario with a settlement node is a jump-step study (many passages); without, one
+    /// passage.
+    pub fn is_study(&self) -> bool {
+        self.node(Role::Settlement).is_some()
+    }
+
+    pub fn node_mut(&mut self, role: Role) -> Option<&mut NodeSpec> {
+        self.nodes.iter_mut().find(|n| n.role == role)
     }
 
     pub fn node(&self, role: Role) -> Option<&NodeSpec> {
@@ -253,6 +295,20 @@ impl Scenario {
             nodes,
             base_dir,
             text: text.to_string(),
+            study: {
+                let st = raw.study;
+                if !(st.tqi_x[1] > st.tqi_x[0]) {
+                    return Err(err("study.tqi_x", "must be [x_min, x_max] with x_max > x_min"));
+                }
+                positive("study.bending_chord", st.bending_chord)?;
+                if !(st.void_closure_gap >= 0.0) {
+                    return Err(err("study.void_closure_gap", "must be a gap >= 0, m"));
+                }
+                if st.max_jump_steps == 0 {
+                    return Err(err("study.max_jump_steps", "must be at least 1"));
+                }
+                st
+            },
         })
     }
 }

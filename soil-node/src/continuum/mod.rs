@@ -318,10 +318,15 @@ impl Continuum {
             None
         };
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil set up");
-        let monitors: Vec<(usize, [(usize, f64); 4])> =
-            s.monitors.iter().filter_map(|&x| mesh.surface_weights(x, 0.0).map(|w| (0, w))).collect();
-        let names = s.monitors.iter().take(monitors.len()).map(|x| (format!("surface_w_x{x}"), "m".to_string())).collect();
-        let history = History::new(State::zeros(n), names, vec![0.0; monitors.len()]);
+        // Surface displacement, then acceleration, under the track centre at each monitor.
+        let on_mesh: Vec<(f64, [(usize, f64); 4])> = s.monitors.iter().filter_map(|&x| mesh.surface_weights(x, 0.0).map(|w| (x, w))).collect();
+        let monitors: Vec<(usize, [(usize, f64); 4])> = on_mesh.iter().map(|(_, w)| (0, *w)).collect();
+        let names: Vec<(String, String)> = on_mesh
+            .iter()
+            .map(|(x, _)| (format!("surface_w_x{x}"), "m".to_string()))
+            .chain(on_mesh.iter().map(|(x, _)| (format!("surface_a_x{x}"), "m/s2".to_string())))
+            .collect();
+        let history = History::new(State::zeros(n), names, vec![0.0; 2 * monitors.len()]);
         let mesh_elements = mesh.elements.len();
         Ok(Continuum {
             points: port.points.clone(),
@@ -560,7 +565,7 @@ impl Continuum {
             }
             self.trial_stress[e] = hex8::deviator_stress(&sigma);
         }
-        let sample = self.monitors.iter().map(|(_, w)| vertical(w, &s.u)).collect();
+        let sample = self.monitors.iter().map(|(_, w)| vertical(w, &s.u)).chain(self.monitors.iter().map(|(_, w)| vertical(w, &s.a))).collect();
         self.history.set_trial(t, sample);
         Ok(())
     }

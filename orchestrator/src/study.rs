@@ -1,0 +1,635 @@
+//! The jump-step study (paper section 4.1): passage after passage of the train over the
+//! transition zone, each followed by a jump step of the settlement and the update of the track.
+//!
+//! Per jump step k (Steps 2-6):
+//! 1. one passage through the whole process graph ([`run::run_passage`]), on the track as the
+//!    jump steps before left it: rail irregularity plus the settlement-induced rail deformation
+//!    (`vehicle.settlement_irregularity`), voids without support (`track.support.voids`); the
+//!    settlement node receives every soil step's deviator stress and gets its state back first;
+//! 2. `Settle` to the settlement node: load cycles, the largest ΔN_k within the threshold,
+//!    plastic strain and settlement (Steps 3-4, 6);
+//! 3. `RestOn` to the track node: the track's own weight on the settled surface, unilateral
+//!    contact, Newton-Raphson: the new rail deformation and voids (Step 5);
+//! 4. the jump step's results ([`JumpRecord`], CSV profiles) and an atomic checkpoint of the
+//!    study (`study-state.json` naming the files of the state), so `orchestrator resume DIR`
+//!    continues from the last finished jump step.
+//!
+//! The nodes are started afresh for every passage: a passage's inputs are all in its scenario
+//! and the restored settlement state, so a resumed study computes what an uninterrupted one does.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use tttz_protocol::ports::{TRACK_INTERFACE_DISPLACEMENT, WHEEL_POSITION};
+use tttz_protocol::{Records, RestReport, Role, SettleReport, SettleRequest, StudyReply, StudyRequest};
+
+use crate::error::RunError;
+use crate::multirate::{Graph, Master, WindowReport};
+use crate::run::{run_passage, PassageHook, RunOptions};
+use crate::scenario::Scenario;
+use crate::supervisor::INTERRUPTED;
+
+/// Version of `study-state.json`.
+const STATE_VERSION: u32 = 1;
+const STATE_FILE: &str = "study-state.json";
+
+/// One jump step as `summary.json` lists it (units in the names; README documents each field).
+/// The dynamic quantities are those of the step's passage, which ran on the track as the
+/// previous jump steps left it.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct JumpRecord {
+    pub step: usize,
+    /// ΔN_k and N_p(k), load cycles.
+    pub cycles: u64,
+    pub total_cycles: u64,
+    pub threshold_exceeded: bool,
+    pub max_increment_mm: f64,
+    pub max_settlement_mm: f64,
+    pub max_settlement_x_m: f64,
+    pub settlement_a_mm: f64,
+    pub settlement_b_mm: f64,
+    /// Share of each layer in the settlement at A and B (fractions summing to 1).
+    pub layer_shares_a: BTreeMap<String, f64>,
+    pub layer_shares_b: BTreeMap<String, f64>,
+    pub bending_angle_permille: f64,
+    pub bending_angle_x_m: f64,
+    /// TQI (Eq. 20) of each rail's irregularity (initial plus settlement-induced) after the
+    /// step, over `study.tqi_x`, mm.
+    pub tqi_left_mm: f64,
+    pub tqi_right_mm: f64,
+    /// Support points without contact after the step, the largest gap, mm, and how many of them
+    /// the next passage runs without support (gap above `study.void_closure_gap`); the Newton
+    /// iterations of the static contact.
+    pub voids: usize,
+    pub max_gap_mm: f64,
+    pub open_voids: usize,
+    pub newton_iterations: usize,
+    pub car_body_max_acc_m_s2: Vec<f64>,
+    pub car_body_max_acc_g: Vec<f64>,
+    pub sperling_vertical: Vec<f64>,
+    pub max_wheel_rail_force_kn: f64,
+    pub max_soil_acc_m_s2: f64,
+    pub track_soil_iterations_mean: f64,
+    pub track_soil_iterations_max: usize,
+    pub contact_iterations_mean: f64,
+    pub contact_iterations_max: usize,
+    /// Wall time of the jump step, s, and of each node's calls in its passage, s.
+    pub wall_seconds: f64,
+    pub node_seconds: BTreeMap<String, f64>,
+}
+
+/// The study's checkpoint: what the next jump step needs (file names relative to the study
+/// folder) and the records so far.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct StudyState {
+    version: u32,
+    next_step: usize,
+    total_cycles: u64,
+    done: bool,
+    settlement_checkpoint: Option<String>,
+    irregularity: Option<String>,
+    voids: Vec<usize>,
+    records: Vec<JumpRecord>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct StudySummary {
+    /// "completed", "stopped" (study.max_jump_steps reached first) or "failed".
+    pub status: String,
+    pub error: Option<String>,
+    pub jump_steps: Vec<JumpRecord>,
+    pub total_cycles: u64,
+    pub wall_seconds: f64,
+    /// Wall time in each node's calls over all passages, s, and its share of the total.
+    pub node_seconds: BTreeMap<String, f64>,
+    pub node_shares: BTreeMap<String, f64>,
+}
+
+pub struct StudyOutcome {
+    pub dir: PathBuf,
+    pub summary: StudySummary,
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
+    move |e| RunError::io(path, e)
+}
+
+/// Write `bytes` to `path` through a temporary file and a rename (atomic on one file system).
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
+    let tmp = path.with_extension("tmp");
+    let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
+    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
+
+/// Values given per surface column (x, y), sampled anywhere on the surface: linear in y within
+/// each cross-section of columns, then linear in x; clamped beyond the outermost columns (the
+/// track beyond the soil model settles like the model's end).
+struct Surface {
+    /// Per cross-section: x, and its columns as (y, column index) sorted by y.
+    slices: Vec<(f64, Vec<(f64, usize)>)>,
+}
+
+impl Surface {
+    fn new(columns: &[[f64; 2]]) -> Self {
+        let mut slices: Vec<(f64, Vec<(f64, usize)>)> = Vec::new();
+        for (i, c) in columns.iter().enumerate() {
+            match slices.iter_mut().find(|(x, _)| (x - c[0]).abs() < 1e-6) {
+                Some((_, cols)) => cols.push((c[1], i)),
+                None => slices.push((c[0], vec![(c[1], i)])),
+            }
+        }
+        slices.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (_, cols) in &mut slices {
+            cols.sort_by(|a, b| a.0.total_cmp(&b.0));
+        }
+        Surface { slices }
+    }
+
+    fn xs(&self) -> Vec<f64> {
+        self.slices.iter().map(|s| s.0).collect()
+    }
+
+    fn in_slice(cols: &[(f64, usize)], y: f64, v: &dyn Fn(usize) -> f64) -> f64 {
+        let ys: Vec<f64> = cols.iter().map(|c| c.0).collect();
+        let vs: Vec<f64> = cols.iter().map(|c| v(c.1)).collect();
+        tttz_analysis::interpolate(&ys, &vs, y)
+    }
+
+    fn at(&self, x: f64, y: f64, v: &dyn Fn(usize) -> f64) -> f64 {
+        let xs = self.xs();
+        let per_slice: Vec<f64> = self.slices.iter().map(|(_, cols)| Self::in_slice(cols, y, v)).collect();
+        tttz_analysis::interpolate(&xs, &per_slice, x)
+    }
+}
+
+/// The study's part in one passage.
+struct StudyHook {
+    restore: Option<Vec<u8>>,
+    times: Vec<f64>,
+    wheelset_x: Vec<f64>,
+    position_offset: Option<usize>,
+    wheelsets: usize,
+    settled: Option<SettleReport>,
+    checkpoint: Option<Vec<u8>>,
+    rested: Option<RestReport>,
+    supports: Vec<[f64; 3]>,
+}
+
+impl PassageHook for StudyHook {
+    fn before(&mut self, graph: &mut Graph, master: &Master) -> Result<(), RunError> {
+        let mut offset = 0;
+        for p in master.contact_ports() {
+            if p.name == WHEEL_POSITION {
+                self.position_offset = Some(offset);
+                self.wheelsets = p.len / 2;
+            }
+            offset += p.len;
+        }
+        if self.position_offset.is_none() {
+            return Err(RunError::Wiring("a jump-step study needs a vehicle node that publishes wheel_position".into()));
+        }
+        let settlement = graph.settlement.as_deref_mut().ok_or_else(|| RunError::Wiring("a jump-step study needs a settlement node".into()))?;
+        if let Some(bytes) = self.restore.take() {
+            settlement.restore(bytes)?;
+        }
+        self.supports = graph
+            .track
+            .info()
+            .outputs
+            .iter()
+            .find(|p| p.name == TRACK_INTERFACE_DISPLACEMENT)
+            .map(|p| p.points.clone())
+            .ok_or_else(|| RunError::Wiring("a jump-step study needs a track node with support points".into()))?;
+        Ok(())
+    }
+
+    fn window(&mut self, r: &WindowReport, _master: &Master) {
+        let Some(off) = self.position_offset else { return };
+        self.times.push(r.t);
+        // Left and right wheels interleaved: wheelset j's x is that of its left wheel.
+        self.wheelset_x.extend((0..self.wheelsets).map(|j| r.contact_force[off + 2 * j]));
+    }
+
+    fn after(&mut self, graph: &mut Graph, _master: &Master) -> Result<(), RunError> {
+        let settlement = graph.settlement.as_deref_mut().expect("checked in before");
+        let request = SettleRequest { times: self.times.clone(), wheelset_x: self.wheelset_x.clone(), wheelsets: self.wheelsets };
+        let StudyReply::Settled(report) = settlement.study(StudyRequest::Settle(request))? else {
+            return Err(RunError::Wiring("the settlement node answered Settle with another reply".into()));
+        };
+        self.checkpoint = Some(settlement.checkpoint()?);
+        let surface = Surface::new(&report.columns);
+        let s = |c: usize| report.settlement[c];
+        let mut at_supports: Vec<f64> = self.supports.iter().map(|p| surface.at(p[0], p[1], &s)).collect();
+        rigid_across(&self.supports, &mut at_supports);
+        let StudyReply::Rested(rest) = graph.track.study(StudyRequest::RestOn { settlement: at_supports })? else {
+            return Err(RunError::Wiring("the track node answered RestOn with another reply".into()));
+        };
+        self.settled = Some(report);
+        self.rested = Some(rest);
+        Ok(())
+    }
+}
+
+/// Keep of the settlement across the track only what the track's cross-section can follow: at
+/// each x, the least-squares fit `a + b y` over the support points across (the baseplate moves
+/// `w - y φ` across, a vertical-plane model). The rest, the dish of the settled surface under
+/// the 3.1 m baseplate (a fraction of a millimetre), is taken up by the plate's lateral bending,
+/// which that model lacks: kept, it would lift the plate off its centre or edges everywhere.
+fn rigid_across(points: &[[f64; 3]], s: &mut [f64]) {
+    let mut i = 0;
+    while i < points.len() {
+        let mut j = i;
+        while j < points.len() && (points[j][0] - points[i][0]).abs() < 1e-9 {
+            j += 1;
+        }
+        let n = (j - i) as f64;
+        let my = points[i..j].iter().map(|p| p[1]).sum::<f64>() / n;
+        let ms = s[i..j].iter().sum::<f64>() / n;
+        let syy: f64 = points[i..j].iter().map(|p| (p[1] - my).powi(2)).sum();
+        let sys: f64 = points[i..j].iter().zip(&s[i..j]).map(|(p, v)| (p[1] - my) * (v - ms)).sum();
+        let b = if syy > 0.0 { sys / syy } else { 0.0 };
+        for k in i..j {
+            s[k] = ms + b * (points[k][1] - my);
+        }
+        i = j;
+    }
+}
+
+/// The passage scenario of a jump step: the base with the track as the study left it.
+fn passage_scenario(base: &Scenario, irregularity: Option<&Path>, voids: &[usize]) -> Result<Scenario, RunError> {
+    let mut sc = base.clone();
+    let edit = |section: &str, f: &mut dyn FnMut(&mut toml::Table)| -> String {
+        let mut t: toml::Table = toml::from_str(section).unwrap_or_default();
+        f(&mut t);
+        toml::to_string(&t).expect("a TOML table serialises")
+    };
+    if let Some(v) = sc.node_mut(Role::Vehicle) {
+        if let Some(path) = irregularity {
+            let p = path.display().to_string();
+            v.section = edit(&v.section, &mut |t| {
+                t.insert("settlement_irregularity".into(), toml::Value::String(p.clone()));
+            });
+        }
+    }
+    let track = sc.node_mut(Role::Track).ok_or_else(|| RunError::Wiring("the study needs a track node".into()))?;
+    if !voids.is_empty() {
+        let list = toml::Value::Array(voids.iter().map(|&i| toml::Value::Integer(i as i64)).collect());
+        track.section = edit(&track.section, &mut |t| {
+            let support = t.entry("support").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            if let toml::Value::Table(s) = support {
+                s.insert("voids".into(), list.clone());
+            }
+        });
+    }
+    Ok(sc)
+}
+
+/// The initial rail irregularity the vehicle node generates (for the TQI), if it is the CRH2
+/// model; zero otherwise.
+fn initial_irregularity(scenario: &Scenario, x0: f64, x1: f64) -> Option<vehicle_node::irregularity::Irregularity> {
+    let v = scenario.node(Role::Vehicle)?;
+    let section = vehicle_node::crh2::Crh2Section::parse(&v.section).ok()?;
+    vehicle_node::irregularity::Irregularity::new(&section.irregularity, x0, x1).ok()
+}
+
+fn series<'r>(records: &'r [(Role, Records)], role: Role) -> impl Iterator<Item = &'r tttz_protocol::Series> {
+    records.iter().filter(move |(r, _)| *r == role).flat_map(|(_, r)| r.series.iter())
+}
+
+fn record_dt(records: &[(Role, Records)], role: Role) -> f64 {
+    records
+        .iter()
+        .find(|(r, _)| *r == role)
+        .and_then(|(_, r)| (r.time.len() >= 2).then(|| (r.time[r.time.len() - 1] - r.time[0]) / (r.time.len() - 1) as f64))
+        .unwrap_or(0.0)
+}
+
+/// Run (or, with `resume`, continue) the study of `scenario` in `dir`.
+pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) -> Result<StudyOutcome, (RunError, Option<PathBuf>)> {
+    let started = Instant::now();
+    let fail = |e: RunError| (e, Some(dir.to_path_buf()));
+    std::fs::create_dir_all(dir.join("state")).map_err(|e| fail(RunError::io(dir, e)))?;
+    let dir = dir.canonicalize().map_err(|e| fail(RunError::io(dir, e)))?;
+    let fail = |e: RunError| (e, Some(dir.clone()));
+    let state_path = dir.join(STATE_FILE);
+    let mut state = if resume {
+        let text = std::fs::read_to_string(&state_path).map_err(|e| fail(RunError::io(&state_path, e)))?;
+        let s: StudyState = serde_json::from_str(&text)
+            .map_err(|e| fail(RunError::io(&state_path, std::io::Error::other(format!("not a study checkpoint: {e}")))))?;
+        if s.version != STATE_VERSION {
+            return Err(fail(RunError::io(&state_path, std::io::Error::other(format!("checkpoint version {} (this orchestrator reads {STATE_VERSION})", s.version)))));
+        }
+        s
+    } else {
+        let path = dir.join("scenario.toml");
+        std::fs::write(&path, &scenario.text).map_err(|e| fail(RunError::io(&path, e)))?;
+        StudyState { version: STATE_VERSION, next_step: 1, total_cycles: 0, done: false, settlement_checkpoint: None, irregularity: None, voids: vec![], records: vec![] }
+    };
+    let settlement_section = scenario
+        .node(Role::Settlement)
+        .map(|n| settlement_node::node::SettlementSection::parse(&n.section))
+        .transpose()
+        .map_err(|e| fail(RunError::Solver { role: Role::Settlement, source: e }))?
+        .ok_or_else(|| fail(RunError::Wiring("a study needs a [settlement] node".into())))?;
+    let total_target = settlement_section.total_cycles;
+
+    let multi = progress.then(indicatif::MultiProgress::new);
+    let bar = multi.as_ref().map(|m| {
+        // Cycles grow by orders of magnitude over the study: the bar runs on log10(N_p).
+        let b = m.add(indicatif::ProgressBar::new(1000));
+        b.set_style(indicatif::ProgressStyle::with_template("{bar:40} log N_p  {msg}  [{elapsed_precise}]").expect("valid template"));
+        b
+    });
+    let log_progress = |n: u64| ((1.0 + n as f64).log10() / (1.0 + total_target as f64).log10() * 1000.0) as u64;
+    let mut node_totals: BTreeMap<String, f64> = BTreeMap::new();
+    for r in &state.records {
+        for (k, v) in &r.node_seconds {
+            *node_totals.entry(k.clone()).or_default() += v;
+        }
+    }
+    let write_summary = |state: &StudyState, status: &str, error: Option<String>, node_totals: &BTreeMap<String, f64>| -> Result<StudySummary, RunError> {
+        let total: f64 = node_totals.values().sum();
+        let summary = StudySummary {
+            status: status.into(),
+            error,
+            jump_steps: state.records.clone(),
+            total_cycles: state.total_cycles,
+            wall_seconds: state.records.iter().map(|r| r.wall_seconds).sum(),
+            node_seconds: node_totals.clone(),
+            node_shares: node_totals.iter().map(|(k, v)| (k.clone(), if total > 0.0 { v / total } else { 0.0 })).collect(),
+        };
+        write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary).expect("serialises").as_bytes())?;
+        Ok(summary)
+    };
+
+    let result: Result<&str, RunError> = (|| {
+        while !state.done {
+            if state.next_step > scenario.study.max_jump_steps {
+                return Ok("stopped");
+            }
+            if INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
+                return Err(RunError::Interrupted);
+            }
+            let k = state.next_step;
+            let step_started = Instant::now();
+            if let Some(b) = &bar {
+                b.set_position(log_progress(state.total_cycles));
+                b.set_message(format!("jump step {k}: passage, N_p = {}", state.total_cycles));
+            }
+            let irregularity = state.irregularity.as_ref().map(|p| dir.join(p));
+            let sc = passage_scenario(scenario, irregularity.as_deref(), &state.voids)?;
+            let mut hook = StudyHook {
+                restore: match &state.settlement_checkpoint {
+                    Some(p) => Some(std::fs::read(dir.join(p)).map_err(|e| RunError::io(dir.join(p), e))?),
+                    None => None,
+                },
+                times: vec![],
+                wheelset_x: vec![],
+                position_offset: None,
+                wheelsets: 0,
+                settled: None,
+                checkpoint: None,
+                rested: None,
+                supports: vec![],
+            };
+            let options = RunOptions { out_dir: Some(dir.join("passages").join(format!("step-{k:03}"))), progress, multi: multi.clone() };
+            let outcome = run_passage(&sc, &options, Some(&mut hook)).map_err(|(e, _)| e)?;
+            let (Some(report), Some(rest), Some(checkpoint)) = (hook.settled.take(), hook.rested.take(), hook.checkpoint.take()) else {
+                return Err(RunError::Wiring("the passage ended without a settle and rest-on step".into()));
+            };
+            let record = jump_record(scenario, k, &report, &rest, &outcome, step_started)?;
+            for (key, v) in &record.node_seconds {
+                *node_totals.entry(key.clone()).or_default() += v;
+            }
+            // The jump step's files, then the checkpoint that names them.
+            write_profiles(&dir, k, scenario, &report, &rest)?;
+            let ckpt = format!("state/settlement-{k:03}.bin");
+            write_atomic(&dir.join(&ckpt), &checkpoint)?;
+            let irr = format!("state/settlement-irregularity-{k:03}.csv");
+            write_atomic(&dir.join(&irr), irregularity_csv(&rest).as_bytes())?;
+            println!(
+                "jump step {k}: dN = {}, N_p = {}, max S = {:.3} mm (A {:.3} mm, B {:.3} mm), bending angle {:.3} per mille, TQI {:.3}/{:.3} mm, {} voids ({} open), {:.1} s",
+                record.cycles,
+                record.total_cycles,
+                record.max_settlement_mm,
+                record.settlement_a_mm,
+                record.settlement_b_mm,
+                record.bending_angle_permille,
+                record.tqi_left_mm,
+                record.tqi_right_mm,
+                record.voids,
+                record.open_voids,
+                record.wall_seconds
+            );
+            state.records.push(record);
+            state.next_step = k + 1;
+            state.total_cycles = report.total_cycles;
+            state.done = report.done;
+            state.settlement_checkpoint = Some(ckpt);
+            state.irregularity = Some(irr);
+            state.voids = (0..rest.gaps.len()).filter(|&i| rest.gaps[i] > scenario.study.void_closure_gap).collect();
+            write_atomic(&state_path, serde_json::to_string_pretty(&state).expect("serialises").as_bytes())?;
+            write_summary(&state, "running", None, &node_totals)?;
+        }
+        Ok("completed")
+    })();
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let _ = started;
+    match result {
+        Ok(status) => {
+            let summary = write_summary(&state, status, None, &node_totals).map_err(fail)?;
+            Ok(StudyOutcome { dir: dir.clone(), summary })
+        }
+        Err(e) => {
+            let _ = write_summary(&state, "failed", Some(e.to_string()), &node_totals);
+            Err(fail(e))
+        }
+    }
+}
+
+fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &RestReport, outcome: &crate::run::RunOutcome, started: Instant) -> Result<JumpRecord, RunError> {
+    let st = &scenario.study;
+    let surface = Surface::new(&report.columns);
+    let total = |c: usize| report.settlement[c];
+    let xs = surface.xs();
+    let centre: Vec<f64> = xs.iter().map(|&x| surface.at(x, 0.0, &total)).collect();
+    let (imax, smax) = centre.iter().enumerate().fold((0, f64::MIN), |a, (i, &v)| if v > a.1 { (i, v) } else { a });
+    let shares = |x: f64| -> BTreeMap<String, f64> {
+        let s = surface.at(x, 0.0, &total);
+        report
+            .layers
+            .iter()
+            .enumerate()
+            .map(|(l, name)| {
+                let v = surface.at(x, 0.0, &|c: usize| report.layer_settlement[c][l]);
+                (name.clone(), if s > 0.0 { v / s } else { 0.0 })
+            })
+            .collect()
+    };
+    let bending = tttz_analysis::bending_angle(&xs, &centre, st.bending_chord);
+    // TQI of the total irregularity after this step.
+    let (x0, x1) = (rest.rail_x.first().copied().unwrap_or(0.0), rest.rail_x.last().copied().unwrap_or(0.0));
+    let initial = initial_irregularity(scenario, x0, x1);
+    let tqi = |r: usize| {
+        let total: Vec<f64> = rest.rail_x.iter().zip(&rest.rails[r]).map(|(&x, &w)| 1e3 * (w + initial.as_ref().map_or(0.0, |i| i.at(r, x)))).collect();
+        tttz_analysis::tqi_over(&rest.rail_x, &total, st.tqi_x[0], st.tqi_x[1])
+    };
+    let records = &outcome.records;
+    let body: Vec<&tttz_protocol::Series> = series(records, Role::Vehicle).filter(|s| s.name.ends_with("_body_acc")).collect();
+    let dt_v = record_dt(records, Role::Vehicle);
+    let g = 9.81;
+    let car_max: Vec<f64> = body.iter().map(|s| tttz_analysis::max_abs(&s.values)).collect();
+    let summary = &outcome.summary;
+    Ok(JumpRecord {
+        step: k,
+        cycles: report.cycles,
+        total_cycles: report.total_cycles,
+        threshold_exceeded: report.threshold_exceeded,
+        max_increment_mm: report.max_increment * 1e3,
+        max_settlement_mm: smax.max(0.0) * 1e3,
+        max_settlement_x_m: xs.get(imax).copied().unwrap_or(0.0),
+        settlement_a_mm: surface.at(st.point_a, 0.0, &total) * 1e3,
+        settlement_b_mm: surface.at(st.point_b, 0.0, &total) * 1e3,
+        layer_shares_a: shares(st.point_a),
+        layer_shares_b: shares(st.point_b),
+        bending_angle_permille: bending.as_ref().map_or(0.0, |b| b.angle * 1e3),
+        bending_angle_x_m: bending.as_ref().map_or(0.0, |b| b.x),
+        tqi_left_mm: tqi(0),
+        tqi_right_mm: tqi(1),
+        voids: rest.gaps.iter().filter(|&&g| g > 0.0).count(),
+        max_gap_mm: rest.gaps.iter().cloned().fold(0.0, f64::max) * 1e3,
+        open_voids: rest.gaps.iter().filter(|&&g| g > st.void_closure_gap).count(),
+        newton_iterations: rest.newton_iterations,
+        car_body_max_acc_g: car_max.iter().map(|a| a / g).collect(),
+        car_body_max_acc_m_s2: car_max,
+        sperling_vertical: body.iter().map(|s| if dt_v > 0.0 { tttz_analysis::sperling_index(&s.values, dt_v, tttz_analysis::Direction::Vertical) } else { 0.0 }).collect(),
+        max_wheel_rail_force_kn: series(records, Role::Vehicle)
+            .filter(|s| s.name.starts_with("wheel") && s.name.ends_with("_force"))
+            .map(|s| s.values.iter().cloned().fold(0.0, f64::max))
+            .fold(0.0, f64::max)
+            / 1e3,
+        max_soil_acc_m_s2: series(records, Role::Soil).filter(|s| s.name.starts_with("surface_a_")).map(|s| tttz_analysis::max_abs(&s.values)).fold(0.0, f64::max),
+        track_soil_iterations_mean: summary.track_soil.as_ref().map_or(0.0, |t| t.mean_iterations),
+        track_soil_iterations_max: summary.track_soil.as_ref().map_or(0, |t| t.max_iterations),
+        contact_iterations_mean: summary.contact.as_ref().map_or(0.0, |t| t.mean_iterations),
+        contact_iterations_max: summary.contact.as_ref().map_or(0, |t| t.max_iterations),
+        wall_seconds: started.elapsed().as_secs_f64(),
+        node_seconds: summary.nodes.iter().map(|n| (n.role.to_string(), n.seconds)).collect(),
+    })
+}
+
+/// The settlement-induced rail deformation in the vehicle's irregularity format, on an even
+/// grid (the rail nodes' spacing).
+fn irregularity_csv(rest: &RestReport) -> String {
+    let x = &rest.rail_x;
+    let mut out = String::from("x_m,left_m,right_m\n");
+    if x.len() < 2 {
+        return out;
+    }
+    let dx = x.windows(2).map(|w| w[1] - w[0]).fold(f64::INFINITY, f64::min).max(1e-3);
+    let n = ((x[x.len() - 1] - x[0]) / dx).round() as usize;
+    for i in 0..=n {
+        let xi = x[0] + i as f64 * dx;
+        let l = tttz_analysis::interpolate(x, &rest.rails[0], xi);
+        let r = tttz_analysis::interpolate(x, &rest.rails[1], xi);
+        out.push_str(&format!("{xi:.12},{l:.9e},{r:.9e}\n"));
+    }
+    out
+}
+
+/// `settlement/step-KKK.csv` (centre line, total and per layer) and
+/// `irregularity/step-KKK.csv` (per rail: settlement-induced and total).
+fn write_profiles(dir: &Path, k: usize, scenario: &Scenario, report: &SettleReport, rest: &RestReport) -> Result<(), RunError> {
+    let surface = Surface::new(&report.columns);
+    let mut text = String::from("x_m,settlement_m");
+    for l in &report.layers {
+        text.push_str(&format!(",{l}_m"));
+    }
+    text.push('\n');
+    for x in surface.xs() {
+        text.push_str(&format!("{x:.6},{:.9e}", surface.at(x, 0.0, &|c| report.settlement[c])));
+        for l in 0..report.layers.len() {
+            text.push_str(&format!(",{:.9e}", surface.at(x, 0.0, &|c| report.layer_settlement[c][l])));
+        }
+        text.push('\n');
+    }
+    for sub in ["settlement", "irregularity"] {
+        let d = dir.join(sub);
+        std::fs::create_dir_all(&d).map_err(io(&d))?;
+    }
+    write_atomic(&dir.join("settlement").join(format!("step-{k:03}.csv")), text.as_bytes())?;
+    // Every surface column (the lines along the track at every lateral position), and every
+    // element's accumulated plastic strain and representative deviator stress.
+    let mut text = String::from("x_m,y_m,settlement_m");
+    for l in &report.layers {
+        text.push_str(&format!(",{l}_m"));
+    }
+    text.push('\n');
+    for (c, xy) in report.columns.iter().enumerate() {
+        text.push_str(&format!("{:.6},{:.6},{:.9e}", xy[0], xy[1], report.settlement[c]));
+        for l in 0..report.layers.len() {
+            text.push_str(&format!(",{:.9e}", report.layer_settlement[c][l]));
+        }
+        text.push('\n');
+    }
+    write_atomic(&dir.join("settlement").join(format!("step-{k:03}-columns.csv")), text.as_bytes())?;
+    let mut text = String::from("element,plastic_strain,deviator_stress_pa\n");
+    for (e, (eps, sd)) in report.strain.iter().zip(&report.stress).enumerate() {
+        text.push_str(&format!("{e},{eps:.9e},{sd:.6e}\n"));
+    }
+    write_atomic(&dir.join("settlement").join(format!("step-{k:03}-elements.csv")), text.as_bytes())?;
+    let (x0, x1) = (rest.rail_x.first().copied().unwrap_or(0.0), rest.rail_x.last().copied().unwrap_or(0.0));
+    let initial = initial_irregularity(scenario, x0, x1);
+    let mut text = String::from("x_m,settlement_left_m,settlement_right_m,total_left_m,total_right_m\n");
+    for (i, &x) in rest.rail_x.iter().enumerate() {
+        let (l, r) = (rest.rails[0][i], rest.rails[1][i]);
+        let (il, ir) = initial.as_ref().map_or((0.0, 0.0), |irr| (irr.at(0, x), irr.at(1, x)));
+        text.push_str(&format!("{x:.6},{l:.9e},{r:.9e},{:.9e},{:.9e}\n", l + il, r + ir));
+    }
+    write_atomic(&dir.join("irregularity").join(format!("step-{k:03}.csv")), text.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn surface_interpolates_between_columns_and_clamps_beyond() {
+        // Two cross-sections at x = 0 and 2, columns at y = -1 and 1; value = x + y.
+        let columns = [[0.0, -1.0], [0.0, 1.0], [2.0, -1.0], [2.0, 1.0]];
+        let v = [-1.0, 1.0, 1.0, 3.0];
+        let s = Surface::new(&columns);
+        let f = |c: usize| v[c];
+        assert!((s.at(1.0, 0.5, &f) - 1.5).abs() < 1e-12);
+        assert!((s.at(5.0, 0.0, &f) - 2.0).abs() < 1e-12);
+        assert!((s.at(1.0, 7.0, &f) - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn settlement_across_keeps_level_and_tilt() {
+        // Three points across at two x: a dish (centre lower) plus a tilt.
+        let p = [[0.0, -1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]];
+        let mut s = [1.0, 2.0, 1.0, 0.0, 0.5, 1.0];
+        rigid_across(&p, &mut s);
+        for v in &s[..3] {
+            assert!((v - 4.0 / 3.0).abs() < 1e-12);
+        }
+        assert!((s[3] - 0.0).abs() < 1e-12 && (s[5] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn passage_scenario_carries_voids_and_irregularity() {
+        let base = Scenario::parse(crate::scenario::built_in("quick").expect("quick scenario"), PathBuf::from(".")).unwrap();
+        let sc = passage_scenario(&base, Some(Path::new("/tmp/x.csv")), &[3, 7]).unwrap();
+        let track: toml::Table = toml::from_str(&sc.node(Role::Track).unwrap().section).unwrap();
+        assert_eq!(track["support"]["voids"].as_array().unwrap().len(), 2);
+        let v: toml::Table = toml::from_str(&sc.node(Role::Vehicle).unwrap().section).unwrap();
+        assert_eq!(v["settlement_irregularity"].as_str(), Some("/tmp/x.csv"));
+    }
+}

@@ -109,7 +109,9 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        Cmd::Check { file } => match Scenario::from_file(&file) {
+        Cmd::Check { file } => match Scenario::from_file(&file).map_err(|e| e.to_string()).and_then(|s| {
+            orchestrator::check::check_sections(&s).map(|_| s).map_err(|e| e.to_string())
+        }) {
             Ok(s) => {
                 println!(
                     "{}: ok ({} nodes, dt_R = {} s, N_TM = {}, {} soil steps)",

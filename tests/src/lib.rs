@@ -179,6 +179,21 @@ pub fn assert_clean(f: &Finished) {
     assert!(left.is_empty(), "files of run {run} left behind: {left:?}");
 }
 
+/// Like [`assert_clean`] for a run of several process graphs (a study starts one per passage):
+/// no node of any of them alive, no file of any run id in the log left.
+pub fn assert_all_clean(f: &Finished) {
+    for pid in &f.pids {
+        assert!(!is_alive(*pid), "node process {pid} is still alive; stderr:\n{}", f.stderr);
+    }
+    let runs: Vec<String> = f.stderr.lines().filter(|l| l.contains("run started")).filter_map(|l| field_after(l, "run=")).collect();
+    assert!(!runs.is_empty(), "no run id in the log:\n{}", f.stderr);
+    for run in runs {
+        let run = tttz_protocol::RunId::new(run).expect("run id");
+        let left = tttz_protocol::cleanup::leftover_files(&run);
+        assert!(left.is_empty(), "files of run {run} left behind: {left:?}");
+    }
+}
+
 /// `records/<role>.csv` as (time, columns).
 pub fn read_records(dir: &Path, role: &str) -> (Vec<f64>, Vec<Vec<f64>>) {
     let path = dir.join("records").join(format!("{role}.csv"));

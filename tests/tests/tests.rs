@@ -2,4 +2,5 @@
 
 mod coupling;
 mod faults;
+mod study;
 mod track;

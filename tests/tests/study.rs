@@ -1,0 +1,152 @@
+//! Issue 4: the jump-step study (settlement node, Li-Selig, adaptive jump steps, settlement to
+//! irregularity) through the whole process graph, on the built-in `quick` study.
+
+use std::path::Path;
+use std::time::Duration;
+
+use tttz_tests::*;
+
+const QUICK: &str = include_str!("../../orchestrator/scenarios/quick.toml");
+
+fn records(out: &Path) -> Vec<serde_json::Value> {
+    read_summary(out)["jump_steps"].as_array().expect("jump_steps").clone()
+}
+
+fn num(r: &serde_json::Value, key: &str) -> f64 {
+    r[key].as_f64().unwrap_or_else(|| panic!("{key} missing in {r}"))
+}
+
+#[test]
+fn issue4_quick_study_settles_fast_then_slower_within_the_threshold() {
+    let scratch = Scratch::new("issue4-quick");
+    let out = scratch.dir.join("out");
+    let f = start_with(&["run".as_ref(), "quick".as_ref(), "--out".as_ref(), out.as_os_str()], &[]).finish(Duration::from_secs(900));
+    assert_eq!(f.code, Some(0), "{}\n{}", f.stdout, f.stderr);
+    assert_all_clean(&f);
+    println!("{}", f.stdout);
+    let summary = read_summary(&out);
+    assert_eq!(summary["status"], "completed");
+    let steps = records(&out);
+    let threshold_mm = 0.2;
+    let (cap, total) = (40_000u64, 100_000u64);
+    println!("step  dN      N_p     max S mm  A mm    B mm    bending per mille  TQI L/R mm");
+    let mut n_p = 0;
+    let mut last_dn = 0;
+    let mut rates = Vec::new();
+    let mut last_s = 0.0;
+    for (i, r) in steps.iter().enumerate() {
+        let dn = r["cycles"].as_u64().unwrap();
+        n_p += dn;
+        println!(
+            "{:>3} {:>7} {:>7}  {:.4}  {:.4}  {:.4}  {:.4}  {:.3}/{:.3}",
+            i + 1,
+            dn,
+            r["total_cycles"],
+            num(r, "max_settlement_mm"),
+            num(r, "settlement_a_mm"),
+            num(r, "settlement_b_mm"),
+            num(r, "bending_angle_permille"),
+            num(r, "tqi_left_mm"),
+            num(r, "tqi_right_mm")
+        );
+        assert_eq!(r["total_cycles"].as_u64().unwrap(), n_p, "N_p is the sum of the jump steps");
+        // No jump step's increment exceeds the threshold, unless a single cycle already does.
+        assert!(num(r, "max_increment_mm") <= threshold_mm * (1.0 + 1e-9) || (dn == 1 && r["threshold_exceeded"] == true), "step {}: {r}", i + 1);
+        // Adaptive: the steps grow until the cap (the last one takes what is left).
+        assert!(dn <= cap);
+        if i + 1 < steps.len() {
+            assert!(dn >= last_dn, "step {}: dN {dn} after {last_dn}", i + 1);
+        }
+        last_dn = dn;
+        let s = num(r, "max_settlement_mm");
+        rates.push((s - last_s) / dn as f64);
+        last_s = s;
+        // The track stays within the design limit on bending, and every record is physical.
+        assert!(num(r, "bending_angle_permille") < 1.0);
+        assert!(num(r, "settlement_a_mm") > 0.0 && num(r, "settlement_b_mm") > 0.0);
+        for side in ["layer_shares_a", "layer_shares_b"] {
+            let sum: f64 = r[side].as_object().unwrap().values().map(|v| v.as_f64().unwrap()).sum();
+            assert!((sum - 1.0).abs() < 1e-9, "{side} sum to {sum}");
+        }
+        assert!(num(r, "max_wheel_rail_force_kn") > 70.0 && num(r, "max_wheel_rail_force_kn") < 200.0);
+        let acc = r["car_body_max_acc_g"].as_array().unwrap();
+        assert_eq!(acc.len(), 1, "one car in the quick study");
+        assert!(acc[0].as_f64().unwrap() > 0.0 && acc[0].as_f64().unwrap() < 0.1);
+        assert!(r["sperling_vertical"][0].as_f64().unwrap() > 0.5);
+    }
+    assert_eq!(n_p, total);
+    assert_eq!(steps[0]["cycles"], 1, "the first jump step is a single cycle: the early settlement is fastest");
+    assert!(steps.iter().any(|r| r["cycles"].as_u64() == Some(cap)), "the steps reach the cap");
+    // Grows fast, then slows: the settlement per cycle falls from step to step.
+    assert!(rates.windows(2).all(|w| w[1] < w[0]), "settlement per cycle by step: {rates:?}");
+    // Files of every jump step.
+    for k in 1..=steps.len() {
+        for file in [format!("settlement/step-{k:03}.csv"), format!("settlement/step-{k:03}-columns.csv"), format!("irregularity/step-{k:03}.csv"), format!("passages/step-{k:03}/summary.json")] {
+            assert!(out.join(&file).is_file(), "{file} missing");
+        }
+    }
+    let profile = std::fs::read_to_string(out.join(format!("settlement/step-{:03}.csv", steps.len()))).unwrap();
+    assert!(profile.starts_with("x_m,settlement_m,surface_m"), "{}", profile.lines().next().unwrap());
+}
+
+/// Kill the orchestrator between jump steps, resume, and compare with an uninterrupted study.
+#[test]
+fn issue4_resumed_study_gives_the_same_results_as_an_uninterrupted_one() {
+    let scratch = Scratch::new("issue4-resume");
+    // Four jump steps: 1, 42, 458 and the 99 cycles left to 600.
+    let text = QUICK.replace("total_cycles = 100000 ", "total_cycles = 600 ");
+    assert_ne!(text, QUICK);
+    let file = scratch.write("study.toml", &text);
+    let whole = scratch.dir.join("whole");
+    let f = start(&file, &whole, &[]).finish(Duration::from_secs(900));
+    assert_eq!(f.code, Some(0), "{}", f.stderr);
+    assert_all_clean(&f);
+
+    let cut = scratch.dir.join("cut");
+    let mut running = start(&file, &cut, &[]);
+    let state = cut.join("study-state.json");
+    let deadline = std::time::Instant::now() + Duration::from_secs(600);
+    loop {
+        let next = std::fs::read_to_string(&state).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).and_then(|v| v["next_step"].as_u64());
+        if next >= Some(3) {
+            break;
+        }
+        assert!(std::time::Instant::now() < deadline, "the study did not reach its second jump step");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    running.child.kill().expect("SIGKILL the orchestrator");
+    let killed = running.finish(Duration::from_secs(30));
+    assert_ne!(killed.code, Some(0));
+    // The nodes notice their orchestrator is gone and leave.
+    std::thread::sleep(Duration::from_secs(3));
+    for pid in &killed.pids {
+        assert!(!is_alive(*pid), "node {pid} outlived its orchestrator");
+    }
+    let done_before = records(&cut).len();
+    assert!((2..4).contains(&done_before), "killed after {done_before} jump steps");
+
+    let resumed = start_with(&["resume".as_ref(), cut.as_os_str()], &[]).finish(Duration::from_secs(900));
+    assert_eq!(resumed.code, Some(0), "{}", resumed.stderr);
+    assert_all_clean(&resumed);
+    let (a, b) = (records(&whole), records(&cut));
+    assert_eq!(a.len(), b.len(), "same number of jump steps");
+    println!("resumed after {done_before} of {} jump steps", a.len());
+    let mut worst: f64 = 0.0;
+    for (ra, rb) in a.iter().zip(&b) {
+        for (key, va) in ra.as_object().unwrap() {
+            if key == "wall_seconds" || key == "node_seconds" {
+                continue;
+            }
+            let vb = &rb[key];
+            match (va.as_f64(), vb.as_f64()) {
+                (Some(x), Some(y)) => {
+                    let d = (x - y).abs() / x.abs().max(1e-30);
+                    worst = worst.max(if x == y { 0.0 } else { d });
+                    assert!(x == y || d < 1e-9, "{key}: {x} vs {y}");
+                }
+                _ => assert_eq!(va, vb, "{key}"),
+            }
+        }
+    }
+    println!("largest relative difference between the resumed and the uninterrupted study: {worst:.2e}");
+}

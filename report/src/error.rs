@@ -30,14 +30,23 @@ pub enum ReportError {
 
 impl ReportError {
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
-        Self::Io { path: path.to_path_buf(), source }
+        Self::Io {
+            path: path.to_path_buf(),
+            source,
+        }
     }
 
     pub(crate) fn invalid(path: &std::path::Path, reason: impl Into<String>) -> Self {
-        Self::InvalidData { path: path.to_path_buf(), reason: reason.into() }
+        Self::InvalidData {
+            path: path.to_path_buf(),
+            reason: reason.into(),
+        }
     }
 
     pub(crate) fn draw(path: &std::path::Path, message: impl std::fmt::Display) -> Self {
-        Self::Draw { path: path.to_path_buf(), message: message.to_string() }
+        Self::Draw {
+            path: path.to_path_buf(),
+            message: message.to_string(),
+        }
     }
 }

@@ -16,5 +16,7 @@ pub(crate) const FAMILY: &str = "sans-serif";
 /// `false` if `plotters` rejected the font, which would be a broken build.
 pub fn ensure_registered() -> bool {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
-    *REGISTERED.get_or_init(|| plotters::style::register_font(FAMILY, FontStyle::Normal, DEJAVU_SANS).is_ok())
+    *REGISTERED.get_or_init(|| {
+        plotters::style::register_font(FAMILY, FontStyle::Normal, DEJAVU_SANS).is_ok()
+    })
 }

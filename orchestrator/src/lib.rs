@@ -10,6 +10,7 @@ pub mod check;
 pub mod coupling;
 pub mod error;
 pub mod multirate;
+pub mod report;
 pub mod results;
 pub mod run;
 pub mod scenario;

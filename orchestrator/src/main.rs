@@ -32,6 +32,12 @@ enum Cmd {
         #[arg(long)]
         passage: bool,
     },
+    /// Write the plots, the severe-settlement localisation, the ParaView files and index.html of
+    /// a study's folder (a study does this at its end).
+    Report {
+        /// The study's output folder.
+        dir: PathBuf,
+    },
     /// Continue an interrupted study from its last finished jump step.
     Resume {
         /// The study's output folder.
@@ -82,6 +88,16 @@ fn main() -> ExitCode {
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr())).init();
     let cli = Cli::parse();
     match cli.command.unwrap_or(Cmd::Run { file: None, out: None, duration: None, passage: false }) {
+        Cmd::Report { dir } => match orchestrator::report::report(&dir) {
+            Ok(files) => {
+                println!("report: {} files in {}", files.len(), dir.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("orchestrator: report: {e}");
+                ExitCode::from(e.exit_code())
+            }
+        },
         Cmd::Resume { dir } => {
             let path = dir.join("scenario.toml");
             let scenario = match Scenario::from_file(&path) {

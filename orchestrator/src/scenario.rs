@@ -87,11 +87,17 @@ pub struct StudySettings {
     /// under a wheel load); only larger voids run the next passage without support. The track
     /// and soil stay linear, so a void is either open or closed for a whole passage.
     pub void_closure_gap: f64,
+    /// The severe-settlement localisation of the report (paper section 5.2.2): wavelet, bands,
+    /// window, peak threshold (`[study.localisation]`, see tttz-analysis).
+    pub localisation: tttz_analysis::localisation::LocalisationSettings,
+    /// Sampling step of the settlement lines the localisation works on, m: the surface columns
+    /// (one per element) interpolated linearly.
+    pub localisation_dx: f64,
 }
 
 impl Default for StudySettings {
     fn default() -> Self {
-        StudySettings { point_a: 14.2, point_b: 31.7, tqi_x: [3.0, 23.0], bending_chord: tttz_analysis::bending_angle::DEFAULT_CHORD, max_jump_steps: 200, void_closure_gap: 1e-4 }
+        StudySettings { point_a: 14.2, point_b: 31.7, tqi_x: [3.0, 23.0], bending_chord: tttz_analysis::bending_angle::DEFAULT_CHORD, max_jump_steps: 200, void_closure_gap: 1e-4, localisation: Default::default(), localisation_dx: 0.1 }
     }
 }
 
@@ -301,6 +307,8 @@ impl Scenario {
                     return Err(err("study.tqi_x", "must be [x_min, x_max] with x_max > x_min"));
                 }
                 positive("study.bending_chord", st.bending_chord)?;
+                st.localisation.validate().map_err(|r| err("study.localisation", r))?;
+                positive("study.localisation_dx", st.localisation_dx)?;
                 if !(st.void_closure_gap >= 0.0) {
                     return Err(err("study.void_closure_gap", "must be a gap >= 0, m"));
                 }

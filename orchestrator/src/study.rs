@@ -40,6 +40,7 @@ const STATE_FILE: &str = "study-state.json";
 /// The dynamic quantities are those of the step's passage, which ran on the track as the
 /// previous jump steps left it.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(default)]
 pub struct JumpRecord {
     pub step: usize,
     /// ΔN_k and N_p(k), load cycles.
@@ -444,6 +445,7 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
     match result {
         Ok(status) => {
             let summary = write_summary(&state, status, None, &node_totals).map_err(fail)?;
+            crate::report::report(&dir).map_err(fail)?;
             Ok(StudyOutcome { dir: dir.clone(), summary })
         }
         Err(e) => {

@@ -87,6 +87,52 @@ fn issue4_quick_study_settles_fast_then_slower_within_the_threshold() {
     }
     let profile = std::fs::read_to_string(out.join(format!("settlement/step-{:03}.csv", steps.len()))).unwrap();
     assert!(profile.starts_with("x_m,settlement_m,surface_m"), "{}", profile.lines().next().unwrap());
+    check_report(&out, steps.len());
+}
+
+/// Issue 5: the report a study writes at its end. Every plot is a PNG of its size, every VTK
+/// file has the soil mesh's points and cells, the page shows every plot, and summary.json lists
+/// the localisation of every jump step and band.
+fn check_report(out: &Path, steps: usize) {
+    let pngs = [
+        "settlement_profiles", "settlement_a_b", "layer_shares_a", "layer_shares_b", "bending_angle", "tqi",
+        "car_body_acceleration", "sperling", "wheel_rail_force", "soil_acceleration",
+        "energy_0-2m", "energy_2-30m", "scalogram_0-2m", "scalogram_2-30m",
+    ];
+    let html = std::fs::read_to_string(out.join("report/index.html")).expect("index.html");
+    for name in pngs {
+        let bytes = std::fs::read(out.join(format!("report/{name}.png"))).unwrap_or_else(|e| panic!("{name}.png: {e}"));
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{name}.png is not a PNG");
+        assert_eq!(&bytes[12..16], b"IHDR");
+        let (w, h) = (u32::from_be_bytes(bytes[16..20].try_into().unwrap()), u32::from_be_bytes(bytes[20..24].try_into().unwrap()));
+        assert_eq!((w, h), (1000, 600), "{name}.png is {w} x {h}");
+        assert!(html.contains(&format!("{name}.png")), "index.html does not show {name}.png");
+    }
+    // The soil mesh: nodes = DOFs / 3, cells = elements of the settlement files.
+    let passage = read_summary(&out.join("passages/step-001"));
+    let soil_dofs = passage["nodes"].as_array().unwrap().iter().find(|n| n["role"] == "soil").unwrap()["dofs"].as_u64().unwrap();
+    let pvd = std::fs::read_to_string(out.join("vtk/settlement.pvd")).expect("settlement.pvd");
+    for k in 1..=steps {
+        let elements = std::fs::read_to_string(out.join(format!("settlement/step-{k:03}-elements.csv"))).unwrap().lines().count() - 1;
+        let vtu = std::fs::read_to_string(out.join(format!("vtk/step-{k:03}.vtu"))).unwrap_or_else(|e| panic!("step-{k:03}.vtu: {e}"));
+        assert!(vtu.starts_with("<?xml") && vtu.contains("<VTKFile type=\"UnstructuredGrid\""));
+        assert!(vtu.contains(&format!("NumberOfPoints=\"{}\"", soil_dofs / 3)), "step {k}: points");
+        assert!(vtu.contains(&format!("NumberOfCells=\"{elements}\"")), "step {k}: {elements} cells");
+        for field in ["plastic_displacement_m", "plastic_strain", "deviator_stress_cycle_pa", "column_settlement_m"] {
+            assert!(vtu.contains(&format!("Name=\"{field}\"")), "step {k}: {field}");
+        }
+        assert!(pvd.contains(&format!("step-{k:03}.vtu")));
+        assert!(out.join(format!("localisation/step-{k:03}-band-0-2m.csv")).is_file());
+    }
+    let loc = read_summary(out)["localisation"].as_array().expect("localisation in summary.json").clone();
+    assert_eq!(loc.len(), steps);
+    for l in &loc {
+        assert_eq!(l["bands"].as_array().unwrap().len(), 2, "{l}");
+        for b in l["bands"].as_array().unwrap() {
+            assert!(!b["peaks"].as_array().unwrap().is_empty(), "no severe-settlement location in {b}");
+        }
+    }
+    println!("severe settlement after the last jump step: {}", loc.last().unwrap()["bands"]);
 }
 
 /// Kill the orchestrator between jump steps, resume, and compare with an uninterrupted study.

@@ -69,6 +69,8 @@ fn study(scenario: &Scenario, dir: &std::path::Path, resume: bool) -> ExitCode {
                     last.bending_angle_permille,
                     s.wall_seconds
                 );
+                let shares: Vec<String> = s.node_shares.iter().map(|(role, f)| format!("{role} {:.0}%", 100.0 * f)).collect();
+                println!("time in each node's calls: {} (of {:.0} s)", shares.join(", "), s.node_seconds.values().sum::<f64>());
             }
             ExitCode::SUCCESS
         }

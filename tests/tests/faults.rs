@@ -128,7 +128,7 @@ fn issue2_protocol_version_mismatch_is_refused() {
     let text = scenario(0.1, &format!("program = \"{}\"", rogue()));
     let f = start(&s.write("s.toml", &text), &s.dir.join("out"), &[("ROGUE_PROTOCOL_VERSION", "99")])
         .finish(Duration::from_secs(60));
-    assert_failed_cleanly(&f, "soil", &["protocol version 99", "speaks version 1"]);
+    assert_failed_cleanly(&f, "soil", &["protocol version 99", &format!("speaks version {}", tttz_protocol::PROTOCOL_VERSION)]);
 }
 
 #[test]

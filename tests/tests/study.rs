@@ -168,7 +168,8 @@ fn issue4_resumed_study_gives_the_same_results_as_an_uninterrupted_one() {
     for pid in &killed.pids {
         assert!(!is_alive(*pid), "node {pid} outlived its orchestrator");
     }
-    let done_before = records(&cut).len();
+    // What the checkpoint holds (summary.json is rewritten right after it, and may lag by one).
+    let done_before = serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&state).unwrap()).unwrap()["records"].as_array().unwrap().len();
     assert!((2..4).contains(&done_before), "killed after {done_before} jump steps");
 
     let resumed = start_with(&["resume".as_ref(), cut.as_os_str()], &[]).finish(Duration::from_secs(900));

@@ -8,8 +8,11 @@
 //!
 //! `y = P u₁ = P K_eff⁻¹ h(s₀) + S g = y⁰ + S g`,  `S = P Z`,  `Z = K_eff⁻¹ Pᵀ`.
 //!
-//! `Z` (one column per support point) and `S` are computed once per study by blocked solves;
-//! `y⁰ = Zᵀ h(s₀)` once per soil step. A coupling iteration then costs a dense `m x m` product
+//! `P` only touches the surface nodes around the track, fewer than the support points (about
+//! 305 nodes for 582 points on the default mesh), so with `E` selecting those nodes' vertical
+//! DOFs and `P = W E`: `Z = Z_E Wᵀ`, `Z_E = K_eff⁻¹ Eᵀ`, `S = W (E Z_E) Wᵀ`,
+//! `y⁰ = W (Z_Eᵀ h)`. `Z_E` (one column per node) and `S` are computed once per study by
+//! blocked solves; `Z_Eᵀ h(s₀)` once per soil step: a pass over half the memory of `Z`. A coupling iteration then costs a dense `m x m` product
 //! instead of a sparse solve of the whole soil; the full state is solved once, when the step
 //! is accepted. The result is the same linear algebra as the direct step (tested to round-off).
 
@@ -24,8 +27,12 @@ const BLOCK: usize = 64;
 pub struct Condensation {
     n: usize,
     m: usize,
-    /// `Z = K_eff⁻¹ Pᵀ`, `n x m` column-major.
+    /// The surface nodes `P` touches, and `W` as each support point's (column, weight) pairs.
+    nodes: Vec<usize>,
+    w: Vec<Vec<(usize, f64)>>,
+    /// `Z_E = K_eff⁻¹ Eᵀ`, `n x nodes` column-major; `Z_Eᵀ h` of the current state.
     z: Vec<f64>,
+    zh: Vec<f64>,
     /// `S = P Z`, `m x m` column-major.
     s: Vec<f64>,
     /// For the current state: `y⁰`, and `P u₀`, `P v₀`, `P a₀`.
@@ -43,35 +50,58 @@ fn project(p: &SupportCoupling, u: &[f64]) -> f64 {
 }
 
 impl Condensation {
-    /// Bytes `Z` takes for `n` DOFs and `m` support points.
-    pub fn memory(n: usize, m: usize) -> usize {
-        8 * n * m
+    /// The surface nodes the support points' interpolation touches (nonzero weights).
+    pub fn interface_nodes(supports: &[SupportCoupling]) -> Vec<usize> {
+        let mut nodes: Vec<usize> = supports.iter().flat_map(|p| p.weights.iter().filter(|(_, w)| *w != 0.0).map(|(node, _)| *node)).collect();
+        nodes.sort_unstable();
+        nodes.dedup();
+        nodes
+    }
+
+    /// Bytes `Z_E` takes for `n` DOFs and these support points.
+    pub fn memory(n: usize, supports: &[SupportCoupling]) -> usize {
+        8 * n * Self::interface_nodes(supports).len()
     }
 
     pub fn new(newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> Self {
         let n = newmark.dofs();
         let m = supports.len();
+        let nodes = Self::interface_nodes(supports);
+        let ne = nodes.len();
+        let column_of = |node: usize| nodes.binary_search(&node).ok();
+        let w: Vec<Vec<(usize, f64)>> =
+            supports.iter().map(|p| p.weights.iter().filter_map(|&(node, wt)| column_of(node).filter(|_| wt != 0.0).map(|c| (c, wt))).collect()).collect();
         let clock = std::time::Instant::now();
-        let mut z = vec![0.0; n * m];
-        for first in (0..m).step_by(BLOCK) {
-            let cols = BLOCK.min(m - first);
+        let mut z = vec![0.0; n * ne];
+        for first in (0..ne).step_by(BLOCK) {
+            let cols = BLOCK.min(ne - first);
             let block = &mut z[first * n..(first + cols) * n];
-            for (j, p) in supports[first..first + cols].iter().enumerate() {
-                for &(node, w) in &p.weights {
-                    block[j * n + 3 * node + 2] += w;
-                }
+            for (j, &node) in nodes[first..first + cols].iter().enumerate() {
+                block[j * n + 3 * node + 2] = 1.0;
             }
             newmark.solve_effective_columns(block, cols);
         }
-        tracing::info!(seconds = clock.elapsed().as_secs_f64(), columns = m, "soil interface columns solved");
-        let mut s = vec![0.0; m * m];
-        for i in 0..m {
-            let column = &z[i * n..(i + 1) * n];
-            for (j, p) in supports.iter().enumerate() {
-                s[i * m + j] = project(p, column);
+        tracing::info!(seconds = clock.elapsed().as_secs_f64(), columns = ne, points = m, "soil interface columns solved");
+        // E Z_E (ne x ne), then S = W (E Z_E) Wᵀ.
+        let mut ez = vec![0.0; ne * ne];
+        for c in 0..ne {
+            for (r, &node) in nodes.iter().enumerate() {
+                ez[c * ne + r] = z[c * n + 3 * node + 2];
             }
         }
-        Condensation { n, m, z, s, y0: vec![0.0; m], pu: vec![0.0; m], pv: vec![0.0; m], pa: vec![0.0; m], valid: false, h: vec![0.0; n] }
+        let mut s = vec![0.0; m * m];
+        for i in 0..m {
+            for j in 0..m {
+                let mut v = 0.0;
+                for &(ci, wi) in &w[i] {
+                    for &(cj, wj) in &w[j] {
+                        v += wj * ez[ci * ne + cj] * wi;
+                    }
+                }
+                s[i * m + j] = v;
+            }
+        }
+        Condensation { n, m, nodes, w, z, zh: vec![0.0; ne], s, y0: vec![0.0; m], pu: vec![0.0; m], pv: vec![0.0; m], pa: vec![0.0; m], valid: false, h: vec![0.0; n] }
     }
 
     /// The history load of the current state, when prepared.
@@ -92,10 +122,13 @@ impl Condensation {
         self.h.iter_mut().for_each(|v| *v = 0.0);
         newmark.add_history_load(s0, &mut self.h);
         let n = self.n;
-        let z = faer::MatRef::from_column_major_slice(&self.z, n, self.m);
+        let z = faer::MatRef::from_column_major_slice(&self.z, n, self.nodes.len());
         let h = faer::ColRef::from_slice(&self.h);
-        let y0 = faer::ColMut::from_slice_mut(&mut self.y0);
-        faer::linalg::matmul::matmul(y0.as_mat_mut(), faer::Accum::Replace, z.transpose(), h.as_mat(), 1.0, faer::Par::Seq);
+        let zh = faer::ColMut::from_slice_mut(&mut self.zh);
+        faer::linalg::matmul::matmul(zh.as_mat_mut(), faer::Accum::Replace, z.transpose(), h.as_mat(), 1.0, faer::Par::Seq);
+        for (y, w) in self.y0.iter_mut().zip(&self.w) {
+            *y = w.iter().map(|&(c, wt)| wt * self.zh[c]).sum();
+        }
         for (i, p) in supports.iter().enumerate() {
             self.pu[i] = project(p, &s0.u);
             self.pv[i] = project(p, &s0.v);

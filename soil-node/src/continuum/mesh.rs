@@ -313,6 +313,17 @@ mod tests {
             .map(|e| tttz_numerics::hex8::stiffness(&m.element_coordinates(e), &tttz_numerics::hex8::elasticity(1e7, 0.3)).1)
             .sum();
         assert!((volume - (emb + ground) * 10.0).abs() < 1e-6 * volume, "volume {volume}");
+        // Columns for the settlement's summation over depth: every element has one; a column
+        // under the embankment top runs through embankment and ground (5.4 + 10 m), one beside
+        // the embankment through the ground only; the columns' (x, y) lie on the elements'.
+        let mut depth = vec![0.0; m.column_xy.len()];
+        for e in 0..m.elements.len() {
+            depth[m.column[e] as usize] += m.element_height(e);
+        }
+        for (c, d) in depth.iter().enumerate() {
+            let full = if m.column_xy[c][1].abs() < 4.3 { h + 10.0 } else { 10.0 };
+            assert!((d - full).abs() < 1e-9, "column {c} at {:?} is {d} m deep", m.column_xy[c]);
+        }
         assert_eq!(zone_at(&g, -1.0, 1.0), Zone::Abutment);
         assert_eq!(zone_at(&g, 1.0, 0.2), Zone::Surface);
         assert_eq!(zone_at(&g, 2.0, 5.0), Zone::Gravel);

@@ -308,7 +308,7 @@ impl Continuum {
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil assembled");
         let mut newmark = SparseNewmark::with_ordering(&m, &c, &k, s.newmark, setup.dt, ordering).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
         let condensation = if s.interface_condensation && setup.dt > 0.0 {
-            let bytes = Condensation::memory(n, supports.len());
+            let bytes = Condensation::memory(n, &supports);
             if bytes > 8 << 30 {
                 return Err(SolverError::config("soil.interface_condensation", format!("would take {:.1} GB for {n} DOFs and {} support points; set it false", bytes as f64 / 1e9, supports.len())));
             }

@@ -319,6 +319,10 @@ pub fn report(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
                 ("deviator_stress_cycle_pa".into(), el.iter().map(|r| r[2]).collect()),
                 ("layer".into(), mesh.zones.iter().map(|z| soil_node::continuum::mesh::Zone::ALL.iter().position(|a| a == z).unwrap_or(0) as f64).collect()),
             ];
+            // Studies written before the peak stress was kept have three columns.
+            if el.iter().all(|r| r.len() > 3) {
+                grid.cell_scalars.push(("peak_deviator_stress_pa".into(), el.iter().map(|r| r[3]).collect()));
+            }
             let name = format!("step-{k:03}.vtu");
             let path = vtk.join(&name);
             tttz_report::write_vtu(&path, &grid).map_err(report_err)?;

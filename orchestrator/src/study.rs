@@ -581,9 +581,9 @@ fn write_profiles(dir: &Path, k: usize, scenario: &Scenario, report: &SettleRepo
         text.push('\n');
     }
     write_atomic(&dir.join("settlement").join(format!("step-{k:03}-columns.csv")), text.as_bytes())?;
-    let mut text = String::from("element,plastic_strain,deviator_stress_pa\n");
+    let mut text = String::from("element,plastic_strain,deviator_stress_pa,peak_deviator_stress_pa\n");
     for (e, (eps, sd)) in report.strain.iter().zip(&report.stress).enumerate() {
-        text.push_str(&format!("{e},{eps:.9e},{sd:.6e}\n"));
+        text.push_str(&format!("{e},{eps:.9e},{sd:.6e},{:.6e}\n", report.peak_stress.get(e).copied().unwrap_or(0.0)));
     }
     write_atomic(&dir.join("settlement").join(format!("step-{k:03}-elements.csv")), text.as_bytes())?;
     let (x0, x1) = (rest.rail_x.first().copied().unwrap_or(0.0), rest.rail_x.last().copied().unwrap_or(0.0));

@@ -206,10 +206,12 @@ pub struct SettleReport {
     pub settlement: Vec<f64>,
     pub layers: Vec<String>,
     pub layer_settlement: Vec<Vec<f64>>,
-    /// Per element: accumulated plastic strain (-), and the passage's representative
-    /// deviator stress (Pa).
+    /// Per element: accumulated plastic strain (-), the passage's representative cycle
+    /// deviator stress (Pa) and its peak deviator stress over the passage (Pa).
     pub strain: Vec<f64>,
     pub stress: Vec<f64>,
+    #[serde(default)]
+    pub peak_stress: Vec<f64>,
 }
 
 /// The track at rest on the settled soil.

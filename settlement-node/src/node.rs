@@ -196,6 +196,7 @@ impl Settlement {
         let dt = (self.times[steps - 1] - self.times[0]) / (steps - 1) as f64;
         let per_bogie = self.section.wheelsets_per_bogie;
         let mut stress = vec![0.0; n];
+        let mut peak_stress = vec![0.0; n];
         let mut cycles_per_passage = 0;
         let mut history = vec![0.0; steps];
         for e in 0..n {
@@ -209,6 +210,7 @@ impl Settlement {
             for (k, h) in history.iter_mut().enumerate() {
                 *h = self.samples[k * n + e] as f64;
             }
+            peak_stress[e] = history.iter().cloned().fold(0.0, f64::max);
             let amplitudes = bogie_cycles(&history, self.times[0], dt, &bogies);
             cycles_per_passage = cycles_per_passage.max(amplitudes.len());
             stress[e] = representative_stress(&amplitudes, self.models[e].m);
@@ -230,6 +232,7 @@ impl Settlement {
             layer_settlement: self.columns.layer_settlement(&self.state.strain),
             strain: self.state.strain.clone(),
             stress,
+            peak_stress,
         })
     }
 }

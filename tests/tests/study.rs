@@ -118,7 +118,7 @@ fn check_report(out: &Path, steps: usize) {
         assert!(vtu.starts_with("<?xml") && vtu.contains("<VTKFile type=\"UnstructuredGrid\""));
         assert!(vtu.contains(&format!("NumberOfPoints=\"{}\"", soil_dofs / 3)), "step {k}: points");
         assert!(vtu.contains(&format!("NumberOfCells=\"{elements}\"")), "step {k}: {elements} cells");
-        for field in ["plastic_displacement_m", "plastic_strain", "deviator_stress_cycle_pa", "column_settlement_m"] {
+        for field in ["plastic_displacement_m", "plastic_strain", "deviator_stress_cycle_pa", "peak_deviator_stress_pa", "column_settlement_m"] {
             assert!(vtu.contains(&format!("Name=\"{field}\"")), "step {k}: {field}");
         }
         assert!(pvd.contains(&format!("step-{k:03}.vtu")));

@@ -38,6 +38,10 @@ enum Cmd {
         /// The study's output folder.
         dir: PathBuf,
     },
+    /// (internal) Remove a run's shared-memory files once stdin ends: the orchestrator starts
+    /// one per run, so that nothing is left behind even if it is killed.
+    #[command(hide = true)]
+    Reap { run_id: String },
     /// Continue an interrupted study from its last finished jump step.
     Resume {
         /// The study's output folder.
@@ -99,6 +103,13 @@ fn main() -> ExitCode {
                 eprintln!("orchestrator: report: {e}");
                 ExitCode::from(e.exit_code())
             }
+        },
+        Cmd::Reap { run_id } => match tttz_protocol::RunId::new(run_id) {
+            Ok(run) => {
+                orchestrator::supervisor::reap(&run);
+                ExitCode::SUCCESS
+            }
+            Err(_) => ExitCode::from(2),
         },
         Cmd::Resume { dir } => {
             let path = dir.join("scenario.toml");

@@ -298,14 +298,44 @@ pub struct Supervisor {
     run: RunId,
     nodes: Vec<ProcessNode>,
     iox: Option<Node<Ipc>>,
+    /// `orchestrator reap <run>`: removes the run's files once this process is gone, however it
+    /// goes. The nodes do that too when the orchestrator dies, but a SIGKILL between creating
+    /// the run's services and starting its nodes (between two passages of a study) leaves no
+    /// node to do it. It reads its stdin (our pipe) to the end, which comes when we exit.
+    reaper: Option<Child>,
+}
+
+/// Start the reaper of `run` (None, with a warning, if the orchestrator binary is not found).
+fn spawn_reaper(run: &RunId) -> Option<Child> {
+    let exe = resolve_program(&Program::Sibling("orchestrator"), Path::new("."))
+        .map_err(|e| tracing::warn!(%e, "no reaper for the run's files"))
+        .ok()?;
+    let mut command = std::process::Command::new(exe);
+    command.arg("reap").arg(run.as_str()).stdin(Stdio::piped()).stdout(Stdio::null()).stderr(Stdio::null());
+    // SAFETY: setpgid is async-signal-safe. Its own process group: a terminal's Ctrl-C must not
+    // take it down before the orchestrator has stopped.
+    unsafe {
+        command.pre_exec(|| {
+            libc::setpgid(0, 0);
+            Ok(())
+        });
+    }
+    command.spawn().map_err(|e| tracing::warn!(%e, "no reaper for the run's files")).ok()
+}
+
+/// What `orchestrator reap RUN` does: wait for the end of stdin, then remove the run's files.
+pub fn reap(run: &RunId) {
+    let _ = std::io::copy(&mut std::io::stdin().lock(), &mut std::io::sink());
+    cleanup::remove_run_files(run);
 }
 
 impl Supervisor {
     pub fn new(run: RunId) -> Result<Self, RunError> {
         install_signal_handler();
         tracing::info!(run = %run, "run started");
+        let reaper = spawn_reaper(&run);
         let iox = link::create_node(&run, None).map_err(|source| RunError::Protocol { role: Role::Track, source })?;
-        Ok(Supervisor { run, nodes: Vec::new(), iox: Some(iox) })
+        Ok(Supervisor { run, nodes: Vec::new(), iox: Some(iox), reaper })
     }
 
     pub fn run_id(&self) -> &RunId {
@@ -421,6 +451,10 @@ impl Drop for Supervisor {
         let removed = cleanup::remove_run_files(&self.run);
         if removed > 0 {
             tracing::debug!(removed, run = %self.run, "swept leftover iceoryx2 files");
+        }
+        if let Some(mut reaper) = self.reaper.take() {
+            drop(reaper.stdin.take());
+            let _ = reaper.wait();
         }
     }
 }

@@ -168,6 +168,8 @@ fn issue4_resumed_study_gives_the_same_results_as_an_uninterrupted_one() {
     for pid in &killed.pids {
         assert!(!is_alive(*pid), "node {pid} outlived its orchestrator");
     }
+    // Nor any file of its runs, also of a passage whose nodes had not started yet.
+    assert_all_clean(&killed);
     // What the checkpoint holds (summary.json is rewritten right after it, and may lag by one).
     let done_before = serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&state).unwrap()).unwrap()["records"].as_array().unwrap().len();
     assert!((2..4).contains(&done_before), "killed after {done_before} jump steps");

@@ -311,7 +311,6 @@ fn record_dt(records: &[(Role, Records)], role: Role) -> f64 {
 
 /// Run (or, with `resume`, continue) the study of `scenario` in `dir`.
 pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) -> Result<StudyOutcome, (RunError, Option<PathBuf>)> {
-    let started = Instant::now();
     let fail = |e: RunError| (e, Some(dir.to_path_buf()));
     std::fs::create_dir_all(dir.join("state")).map_err(|e| fail(RunError::io(dir, e)))?;
     let dir = dir.canonicalize().map_err(|e| fail(RunError::io(dir, e)))?;
@@ -441,7 +440,6 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let _ = started;
     match result {
         Ok(status) => {
             let summary = write_summary(&state, status, None, &node_totals).map_err(fail)?;

@@ -292,9 +292,7 @@ pub fn report(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
         }
     }
     summary["localisation"] = serde_json::to_value(&localisation).expect("serialises");
-    let tmp = dir.join(".summary.json.tmp");
-    std::fs::write(&tmp, serde_json::to_string_pretty(&summary).expect("serialises")).map_err(io(&tmp))?;
-    std::fs::rename(&tmp, &summary_path).map_err(io(&summary_path))?;
+    crate::results::write_atomic(&summary_path, serde_json::to_string_pretty(&summary).expect("serialises").as_bytes())?;
 
     // ParaView: the soil mesh per jump step.
     if let Some((mesh, base)) = soil_grid(&scenario) {

@@ -29,6 +29,16 @@ fn csv_err(path: &Path) -> impl Fn(csv::Error) -> RunError + '_ {
     move |e| RunError::io(path, std::io::Error::other(e))
 }
 
+/// Write `bytes` to `path` through a temporary file next to it and a rename (atomic on one file
+/// system): a reader, or a run killed halfway, sees the old file or the new one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let mut f = File::create(&tmp).map_err(io(&tmp))?;
+    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
+
 impl ResultsWriter {
     /// Create the folder and save the scenario text in it.
     pub fn create(dir: &Path, scenario_text: &str) -> Result<Self, RunError> {
@@ -98,14 +108,10 @@ impl ResultsWriter {
         w.flush().map_err(io(&path))
     }
 
-    /// `summary.json`, via a temporary file and a rename.
+    /// `summary.json`, atomically.
     pub fn write_summary(&self, summary: &Summary) -> Result<(), RunError> {
-        let path = self.dir.join("summary.json");
-        let tmp = self.dir.join(".summary.json.tmp");
         let text = serde_json::to_string_pretty(summary).expect("summary serialises");
-        let mut f = File::create(&tmp).map_err(io(&tmp))?;
-        f.write_all(text.as_bytes()).and_then(|_| f.sync_all()).map_err(io(&tmp))?;
-        std::fs::rename(&tmp, &path).map_err(io(&path))
+        write_atomic(&self.dir.join("summary.json"), text.as_bytes())
     }
 
     pub fn finish_progress(&self) {

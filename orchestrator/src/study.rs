@@ -18,7 +18,6 @@
 //! and the restored settlement state, so a resumed study computes what an uninterrupted one does.
 
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -27,10 +26,12 @@ use tttz_protocol::ports::{TRACK_INTERFACE_DISPLACEMENT, WHEEL_POSITION};
 use tttz_protocol::{Records, RestReport, Role, SettleReport, SettleRequest, StudyReply, StudyRequest};
 
 use crate::error::RunError;
+use crate::results::write_atomic;
 use crate::multirate::{Graph, Master, WindowReport};
 use crate::run::{run_passage, PassageHook, RunOptions};
 use crate::scenario::Scenario;
 use crate::supervisor::INTERRUPTED;
+use vehicle_node::irregularity::Irregularity;
 
 /// Version of `study-state.json`.
 const STATE_VERSION: u32 = 1;
@@ -116,14 +117,6 @@ pub struct StudyOutcome {
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
     move |e| RunError::io(path, e)
-}
-
-/// Write `bytes` to `path` through a temporary file and a rename (atomic on one file system).
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
-    let tmp = path.with_extension("tmp");
-    let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
-    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(io(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io(path))
 }
 
 /// Values given per surface column (x, y), sampled anywhere on the surface: linear in y within
@@ -291,7 +284,7 @@ fn passage_scenario(base: &Scenario, irregularity: Option<&Path>, voids: &[usize
 
 /// The initial rail irregularity the vehicle node generates (for the TQI), if it is the CRH2
 /// model; zero otherwise.
-fn initial_irregularity(scenario: &Scenario, x0: f64, x1: f64) -> Option<vehicle_node::irregularity::Irregularity> {
+fn initial_irregularity(scenario: &Scenario, x0: f64, x1: f64) -> Option<Irregularity> {
     let v = scenario.node(Role::Vehicle)?;
     let section = vehicle_node::crh2::Crh2Section::parse(&v.section).ok()?;
     vehicle_node::irregularity::Irregularity::new(&section.irregularity, x0, x1).ok()
@@ -366,6 +359,8 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
         Ok(summary)
     };
 
+    // The rail irregularity the vehicle generates, for the TQI (the same in every passage).
+    let mut initial: Option<Option<Irregularity>> = None;
     let result: Result<&str, RunError> = (|| {
         while !state.done {
             if state.next_step > scenario.study.max_jump_steps {
@@ -401,12 +396,17 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
             let (Some(report), Some(rest), Some(checkpoint)) = (hook.settled.take(), hook.rested.take(), hook.checkpoint.take()) else {
                 return Err(RunError::Wiring("the passage ended without a settle and rest-on step".into()));
             };
-            let record = jump_record(scenario, k, &report, &rest, &outcome, step_started)?;
+            if initial.is_none() {
+                let (x0, x1) = (rest.rail_x.first().copied().unwrap_or(0.0), rest.rail_x.last().copied().unwrap_or(0.0));
+                initial = Some(initial_irregularity(scenario, x0, x1));
+            }
+            let initial = initial.as_ref().and_then(|i| i.as_ref());
+            let record = jump_record(scenario, k, &report, &rest, initial, &outcome, step_started)?;
             for (key, v) in &record.node_seconds {
                 *node_totals.entry(key.clone()).or_default() += v;
             }
             // The jump step's files, then the checkpoint that names them.
-            write_profiles(&dir, k, scenario, &report, &rest)?;
+            write_profiles(&dir, k, &report, &rest, initial)?;
             let ckpt = format!("state/settlement-{k:03}.bin");
             write_atomic(&dir.join(&ckpt), &checkpoint)?;
             let irr = format!("state/settlement-irregularity-{k:03}.csv");
@@ -453,7 +453,7 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
     }
 }
 
-fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &RestReport, outcome: &crate::run::RunOutcome, started: Instant) -> Result<JumpRecord, RunError> {
+fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &RestReport, initial: Option<&Irregularity>, outcome: &crate::run::RunOutcome, started: Instant) -> Result<JumpRecord, RunError> {
     let st = &scenario.study;
     let surface = Surface::new(&report.columns);
     let total = |c: usize| report.settlement[c];
@@ -474,10 +474,8 @@ fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &Rest
     };
     let bending = tttz_analysis::bending_angle(&xs, &centre, st.bending_chord);
     // TQI of the total irregularity after this step.
-    let (x0, x1) = (rest.rail_x.first().copied().unwrap_or(0.0), rest.rail_x.last().copied().unwrap_or(0.0));
-    let initial = initial_irregularity(scenario, x0, x1);
     let tqi = |r: usize| {
-        let total: Vec<f64> = rest.rail_x.iter().zip(&rest.rails[r]).map(|(&x, &w)| 1e3 * (w + initial.as_ref().map_or(0.0, |i| i.at(r, x)))).collect();
+        let total: Vec<f64> = rest.rail_x.iter().zip(&rest.rails[r]).map(|(&x, &w)| 1e3 * (w + initial.map_or(0.0, |i| i.at(r, x)))).collect();
         tttz_analysis::tqi_over(&rest.rail_x, &total, st.tqi_x[0], st.tqi_x[1])
     };
     let records = &outcome.records;
@@ -545,7 +543,7 @@ fn irregularity_csv(rest: &RestReport) -> String {
 
 /// `settlement/step-KKK.csv` (centre line, total and per layer) and
 /// `irregularity/step-KKK.csv` (per rail: settlement-induced and total).
-fn write_profiles(dir: &Path, k: usize, scenario: &Scenario, report: &SettleReport, rest: &RestReport) -> Result<(), RunError> {
+fn write_profiles(dir: &Path, k: usize, report: &SettleReport, rest: &RestReport, initial: Option<&Irregularity>) -> Result<(), RunError> {
     let surface = Surface::new(&report.columns);
     let mut text = String::from("x_m,settlement_m");
     for l in &report.layers {
@@ -584,12 +582,10 @@ fn write_profiles(dir: &Path, k: usize, scenario: &Scenario, report: &SettleRepo
         text.push_str(&format!("{e},{eps:.9e},{sd:.6e},{:.6e}\n", report.peak_stress.get(e).copied().unwrap_or(0.0)));
     }
     write_atomic(&dir.join("settlement").join(format!("step-{k:03}-elements.csv")), text.as_bytes())?;
-    let (x0, x1) = (rest.rail_x.first().copied().unwrap_or(0.0), rest.rail_x.last().copied().unwrap_or(0.0));
-    let initial = initial_irregularity(scenario, x0, x1);
     let mut text = String::from("x_m,settlement_left_m,settlement_right_m,total_left_m,total_right_m\n");
     for (i, &x) in rest.rail_x.iter().enumerate() {
         let (l, r) = (rest.rails[0][i], rest.rails[1][i]);
-        let (il, ir) = initial.as_ref().map_or((0.0, 0.0), |irr| (irr.at(0, x), irr.at(1, x)));
+        let (il, ir) = initial.map_or((0.0, 0.0), |irr| (irr.at(0, x), irr.at(1, x)));
         text.push_str(&format!("{x:.6},{l:.9e},{r:.9e},{:.9e},{:.9e}\n", l + il, r + ir));
     }
     write_atomic(&dir.join("irregularity").join(format!("step-{k:03}.csv")), text.as_bytes())

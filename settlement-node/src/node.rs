@@ -117,13 +117,14 @@ pub struct Settlement {
     columns: Columns,
     column_xy: Vec<[f64; 2]>,
     layer_names: Vec<String>,
-    /// The passage's stress samples, element-major after `finish_passage`: committed samples
-    /// (time, stress per element), and the pending trial.
+    /// The passage's committed stress samples: their times, and per time every element's
+    /// stress (`samples[k * n + e]`, f32: the cycle extraction needs no more); the pending trial.
     times: Vec<f64>,
     samples: Vec<f32>,
     pending: Option<(f64, Vec<f64>)>,
+    /// Strain and N_p: changed only by `settle`, which ends the passage, so it is also the
+    /// committed state a checkpoint carries.
     state: Accumulation,
-    committed: Accumulation,
 }
 
 impl Settlement {
@@ -163,7 +164,6 @@ impl Settlement {
             samples: Vec::new(),
             pending: None,
             state: Accumulation::new(n),
-            committed: Accumulation::new(n),
             section,
         })
     }
@@ -218,7 +218,6 @@ impl Settlement {
         let settings = self.section.jump_settings();
         let step = self.state.jump(&self.models, &stress, &self.columns, &settings);
         let settlement = self.state.settlement(&self.columns);
-        self.committed = self.state.clone();
         Ok(SettleReport {
             cycles: step.cycles,
             total_cycles: self.state.cycles,
@@ -269,7 +268,7 @@ impl Solver for Settlement {
         self.pending = None;
     }
     fn checkpoint(&self) -> Result<Vec<u8>, SolverError> {
-        bincode::serde::encode_to_vec(&self.committed, bincode::config::standard()).map_err(|e| SolverError::Model(format!("settlement checkpoint: {e}")))
+        bincode::serde::encode_to_vec(&self.state, bincode::config::standard()).map_err(|e| SolverError::Model(format!("settlement checkpoint: {e}")))
     }
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError> {
         let (state, _): (Accumulation, usize) =
@@ -277,7 +276,6 @@ impl Solver for Settlement {
         if state.strain.len() != self.n() {
             return Err(SolverError::Model(format!("settlement checkpoint holds {} elements, the soil has {}", state.strain.len(), self.n())));
         }
-        self.committed = state.clone();
         self.state = state;
         Ok(())
     }

@@ -295,6 +295,7 @@ impl<'s> Master<'s> {
                 soil_out.copy_from_slice(out);
                 plans.soil_to_x.apply(&soil_out, &mut x_tilde);
                 residual = ts.convergence.residual(&x, &x_tilde);
+                tracing::debug!(window = wi, iterations, relative = residual.relative(), "track-soil residual");
                 if ts.convergence.is_converged(residual) {
                     converged = true;
                     break;

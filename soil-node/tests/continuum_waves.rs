@@ -178,8 +178,10 @@ fn column_with_zero_poisson_carries_the_closed_form_plane_wave() {
     let dt = 0.8e-4;
     let (u0, rise, k) = (1e-3, 6e-3, 3e8);
     let tau = rho * c / k;
+    // Double-precision steps: the lateral motion must stay at round-off (single precision
+    // leaves 1e-5 u0 in this 200-element column).
     let section = format!(
-        "rayleigh_alpha = 0.0\nrayleigh_beta = 0.0\nboundary_alpha_normal = 0.0\nboundary_alpha_tangential = 0.0\n\
+        "step_precision = \"double\"\nrayleigh_alpha = 0.0\nrayleigh_beta = 0.0\nboundary_alpha_normal = 0.0\nboundary_alpha_tangential = 0.0\n\
          [geometry]\nx_min = 0.0\nx_max = {length:?}\nelement_x = {length:?}\ntop_half_width = {half_width:?}\nslope = 0.0\n\
          layer_bottoms = [2.0, 4.0, {height:?}]\nlayer_elements = [20, 20, 160]\n\
          ground_depth = 2.0\nground_elements = 2\nground_half_width = 2.0\nground_side_elements = 1\nelements_across = 4\n{}",

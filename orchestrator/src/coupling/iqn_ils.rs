@@ -64,58 +64,18 @@ impl Accelerator for IqnIls {
         let (mut vs, mut ws) = self.columns();
         vs.truncate(n);
         ws.truncate(n);
-        // Least squares through the Gram matrix VᵀV (one GEMM, m x m), factorised by Cholesky
-        // column by column, newest first. A column whose part orthogonal to the newer ones is
-        // below `filter` times its norm (pivot < filter² VᵢᵀVᵢ) is dropped (filter QR1 of
-        // Haelterman et al. in Gram form).
         vs.truncate(MAX_COLUMNS);
         ws.truncate(MAX_COLUMNS);
-        if !vs.is_empty() {
-            let m = vs.len();
-            let vmat = DMatrix::from_fn(n, m, |i, j| vs[j][i]);
-            let mut gram = vmat.tr_mul(&vmat);
-            let mut rhs = -vmat.tr_mul(&DVector::from_column_slice(&r));
-            let mut keep: Vec<usize> = (0..m).collect();
-            // Cholesky of the Gram matrix, newest column first; a dropped column leaves the
-            // Gram matrix (and the right-hand side) by its row and column.
-            let l = 'filter: loop {
-                let k = keep.len();
-                let mut l = DMatrix::<f64>::zeros(k, k);
-                for j in 0..k {
-                    let mut d = gram[(j, j)];
-                    for q in 0..j {
-                        d -= l[(j, q)] * l[(j, q)];
-                    }
-                    if !(d > self.filter * self.filter * gram[(j, j)]) {
-                        gram = gram.remove_row(j).remove_column(j);
-                        rhs = rhs.remove_row(j);
-                        keep.remove(j);
-                        continue 'filter;
-                    }
-                    let d = d.sqrt();
-                    l[(j, j)] = d;
-                    for i in j + 1..k {
-                        let mut v = gram[(i, j)];
-                        for q in 0..j {
-                            v -= l[(i, q)] * l[(j, q)];
-                        }
-                        l[(i, j)] = v / d;
-                    }
+        if let Some(ls) = SecantLeastSquares::new(&vs, self.filter) {
+            // c = argmin |V c + r|
+            let c = ls.solve(&vs, &r).map(|v| -v);
+            next.copy_from_slice(x_tilde);
+            for (&j, cj) in ls.keep.iter().zip(c.iter()) {
+                for (o, w) in next.iter_mut().zip(ws[j].iter()) {
+                    *o += w * cj;
                 }
-                break l;
-            };
-            if !keep.is_empty() {
-                // (L Lᵀ) c = -Vᵀ r
-                let y = l.solve_lower_triangular(&rhs).unwrap_or_else(|| DVector::zeros(keep.len()));
-                let c = l.transpose().solve_upper_triangular(&y).unwrap_or_else(|| DVector::zeros(keep.len()));
-                next.copy_from_slice(x_tilde);
-                for (&j, cj) in keep.iter().zip(c.iter()) {
-                    for (o, w) in next.iter_mut().zip(ws[j].iter()) {
-                        *o += w * cj;
-                    }
-                }
-                return;
             }
+            return;
         }
         // No usable secant information yet: relaxed fixed-point step.
         for ((o, a), ri) in next.iter_mut().zip(x).zip(&r) {
@@ -133,6 +93,66 @@ impl Accelerator for IqnIls {
         while self.old.len() > self.reuse {
             self.old.remove(0);
         }
+    }
+}
+
+/// The least squares `min |V c - r|` over secant columns `V`, through the Gram matrix `VᵀV`
+/// (one GEMM, m x m) factorised by Cholesky column by column, in the order given (newest
+/// first). A column whose part orthogonal to the ones before it is below `filter` times its
+/// norm (pivot < filter² VᵢᵀVᵢ) is dropped (filter QR1 of Haelterman et al. 2016, in Gram
+/// form).
+pub(super) struct SecantLeastSquares {
+    /// The columns kept, as indices into the given ones.
+    pub keep: Vec<usize>,
+    /// Cholesky factor of the kept columns' Gram matrix.
+    l: DMatrix<f64>,
+}
+
+impl SecantLeastSquares {
+    /// `None` when no column survives the filter (or there is none).
+    pub fn new(vs: &[&Vec<f64>], filter: f64) -> Option<Self> {
+        if vs.is_empty() {
+            return None;
+        }
+        let (n, m) = (vs[0].len(), vs.len());
+        let vmat = DMatrix::from_fn(n, m, |i, j| vs[j][i]);
+        let mut gram = vmat.tr_mul(&vmat);
+        let mut keep: Vec<usize> = (0..m).collect();
+        // A dropped column leaves the Gram matrix by its row and column.
+        let l = 'filter: loop {
+            let k = keep.len();
+            let mut l = DMatrix::<f64>::zeros(k, k);
+            for j in 0..k {
+                let mut d = gram[(j, j)];
+                for q in 0..j {
+                    d -= l[(j, q)] * l[(j, q)];
+                }
+                if !(d > filter * filter * gram[(j, j)]) {
+                    gram = gram.remove_row(j).remove_column(j);
+                    keep.remove(j);
+                    continue 'filter;
+                }
+                let d = d.sqrt();
+                l[(j, j)] = d;
+                for i in j + 1..k {
+                    let mut v = gram[(i, j)];
+                    for q in 0..j {
+                        v -= l[(i, q)] * l[(j, q)];
+                    }
+                    l[(i, j)] = v / d;
+                }
+            }
+            break l;
+        };
+        (!keep.is_empty()).then_some(SecantLeastSquares { keep, l })
+    }
+
+    /// `c = (VᵀV)⁻¹ Vᵀ r` over the kept columns (`vs` as given to [`SecantLeastSquares::new`]).
+    pub fn solve(&self, vs: &[&Vec<f64>], r: &[f64]) -> DVector<f64> {
+        let rhs = DVector::from_iterator(self.keep.len(), self.keep.iter().map(|&j| vs[j].iter().zip(r).map(|(a, b)| a * b).sum::<f64>()));
+        let k = self.keep.len();
+        let y = self.l.solve_lower_triangular(&rhs).unwrap_or_else(|| DVector::zeros(k));
+        self.l.transpose().solve_upper_triangular(&y).unwrap_or_else(|| DVector::zeros(k))
     }
 }
 

@@ -462,6 +462,52 @@ impl SparseNewmark {
         mul_symmetric(&self.c, &self.tmp, out, true);
     }
 
+    /// The step's load on the increment of the state, `h - K_eff u0 = M (c2 v + c3 a) +
+    /// C (c4 v + c5 a) - K u`, so that `K_eff (u1 - u0) = f1 + (h - K_eff u0)`; added to `out`.
+    pub fn add_increment_load(&mut self, s0: &State, out: &mut [f64]) {
+        let k = self.coefficients;
+        let n = self.tmp.len();
+        for i in 0..n {
+            self.tmp[i] = k.c2 * s0.v[i] + k.c3 * s0.a[i];
+        }
+        mul_symmetric(&self.m, &self.tmp, out, true);
+        for i in 0..n {
+            self.tmp[i] = k.c4 * s0.v[i] + k.c5 * s0.a[i];
+        }
+        mul_symmetric(&self.c, &self.tmp, out, true);
+        for i in 0..n {
+            self.tmp[i] = -s0.u[i];
+        }
+        mul_symmetric(&self.k, &self.tmp, out, true);
+    }
+
+    /// [`SparseNewmark::advance`] with the increment load `r` of `s0` when the caller keeps it
+    /// ([`SparseNewmark::add_increment_load`]; ignored for `dt = 0`).
+    pub fn advance_with_increment_load(&mut self, dt: f64, s0: &State, r: Option<&[f64]>, f1: &[f64], s1: &mut State) -> Result<(), SparseError> {
+        let Some(r) = r else { return self.advance(dt, s0, f1, s1) };
+        if dt == 0.0 {
+            return self.static_solve(f1, s1);
+        }
+        let factorised = self.coefficients.dt;
+        if (dt - factorised).abs() > 1e-9 * factorised {
+            return Err(SparseError::StepMismatch { factorised, asked: dt });
+        }
+        let k = self.coefficients;
+        let mut rhs = std::mem::take(&mut self.rhs);
+        for ((x, a), b) in rhs.iter_mut().zip(f1).zip(r) {
+            *x = a + b;
+        }
+        self.k_eff.solve_in_place(&mut rhs);
+        for i in 0..rhs.len() {
+            s1.u[i] = s0.u[i] + rhs[i];
+            let (v, a) = k.update(s0.u[i], s0.v[i], s0.a[i], s1.u[i]);
+            s1.v[i] = v;
+            s1.a[i] = a;
+        }
+        self.rhs = rhs;
+        Ok(())
+    }
+
     /// Overwrite the `n x cols` column-major block `b` with `K_eff⁻¹ b` (one pass over the
     /// factor for all columns).
     pub fn solve_effective_columns(&mut self, b: &mut [f64], cols: usize) {

@@ -28,6 +28,8 @@ pub struct Train {
     dt: f64,
     history: History<State>,
     forces: Vec<f64>,
+    /// `K + c0 M + c1 C`, the Newmark step matrix (the step is fixed).
+    k_eff: DMatrix<f64>,
 }
 
 impl Train {
@@ -55,7 +57,18 @@ impl Train {
             names.push((format!("wheelset{j}_acc"), "m/s2".to_string()));
         }
         let zeros = vec![0.0; names.len()];
+        // The cars are not coupled (no couplers in the model), so the contact Newton solves car
+        // by car (17 x 17 blocks instead of one 17 n-square matrix); checked here once.
+        let c = &model.coefficients;
+        let k_eff = &model.k + &model.m * c.c0 + &model.c * c.c1;
+        for (i, j) in (0..k_eff.nrows()).flat_map(|i| (0..k_eff.ncols()).map(move |j| (i, j))) {
+            let coupled = [&model.k, &model.m, &model.c].iter().any(|a| a[(i, j)] != 0.0);
+            if i / CAR_DOFS != j / CAR_DOFS && coupled {
+                return Err(SolverError::Model(format!("vehicle: DOFs {i} and {j} of different cars are coupled; the per-car contact solve needs uncoupled cars")));
+            }
+        }
         Ok(Train {
+            k_eff,
             history: History::new(State::zeros(model.m.nrows()), names, zeros),
             forces: vec![0.0; nw],
             dt: setup.dt,
@@ -87,7 +100,12 @@ impl Train {
                     }
                 }
             }
-            let du = jac.lu().solve(&res).ok_or_else(|| SolverError::Model(format!("vehicle: singular Newton matrix at t = {t} s")))?;
+            let mut du = DVector::zeros(res.len());
+            for o in (0..res.len()).step_by(CAR_DOFS) {
+                let block = jac.view((o, o), (CAR_DOFS, CAR_DOFS)).clone_owned();
+                let d = block.lu().solve(&res.rows(o, CAR_DOFS).clone_owned()).ok_or_else(|| SolverError::Model(format!("vehicle: singular Newton matrix at t = {t} s")))?;
+                du.rows_mut(o, CAR_DOFS).copy_from(&d);
+            }
             *u -= &du;
             if du.amax() <= NEWTON_TOLERANCE * u.amax().max(1e-6) {
                 return Ok(forces);
@@ -185,9 +203,8 @@ impl Solver for Train {
             }
             let k = &m.coefficients;
             let (u0, v0, a0) = (DVector::from_column_slice(&s0.u), DVector::from_column_slice(&s0.v), DVector::from_column_slice(&s0.a));
-            let k_eff = &m.k + &m.m * k.c0 + &m.c * k.c1;
             let rhs = &m.gravity + &m.m * (&u0 * k.c0 + &v0 * k.c2 + &a0 * k.c3) + &m.c * (&u0 * k.c1 + &v0 * k.c4 + &a0 * k.c5);
-            let forces = self.newton(&k_eff, &rhs, &rail, &mut u, t)?;
+            let forces = self.newton(&self.k_eff, &rhs, &rail, &mut u, t)?;
             self.check_divergence(&forces, t)?;
             self.forces = forces;
             let mut s1 = State { u: u.as_slice().to_vec(), v: vec![0.0; u.len()], a: vec![0.0; u.len()] };

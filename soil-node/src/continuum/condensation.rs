@@ -12,7 +12,9 @@
 //! 305 nodes for 582 points on the default mesh), so with `E` selecting those nodes' vertical
 //! DOFs and `P = W E`: `Z = Z_E Wᵀ`, `Z_E = K_eff⁻¹ Eᵀ`, `S = W (E Z_E) Wᵀ`,
 //! `y⁰ = W (Z_Eᵀ h)`. `Z_E` (one column per node) and `S` are computed once per study by
-//! blocked solves; `Z_Eᵀ h(s₀)` once per soil step: a pass over half the memory of `Z`. A coupling iteration then costs a dense `m x m` product
+//! blocked solves; `Z_Eᵀ h(s₀)` once per soil step: a pass over `Z_E`, kept in f32 (half the
+//! memory traffic) and applied to the increment load `r = h - K_eff u₀`, `y⁰ = P u₀ + W Z_Eᵀ r`,
+//! so that its rounding scales with the step's change of state (f64 sums). A coupling iteration then costs a dense `m x m` product
 //! instead of a sparse solve of the whole soil; the full state is solved once, when the step
 //! is accepted. The result is the same linear algebra as the direct step (tested to round-off).
 
@@ -27,12 +29,11 @@ const BLOCK: usize = 64;
 pub struct Condensation {
     n: usize,
     m: usize,
-    /// The surface nodes `P` touches, and `W` as each support point's (column, weight) pairs.
-    nodes: Vec<usize>,
+    /// `W`: each support point's (column, weight) pairs over the surface nodes `P` touches.
     w: Vec<Vec<(usize, f64)>>,
-    /// `Z_E = K_eff⁻¹ Eᵀ`, `n x nodes` column-major; `Z_Eᵀ h` of the current state.
-    z: Vec<f64>,
-    zh: Vec<f64>,
+    /// `Z_E = K_eff⁻¹ Eᵀ`, `n x nodes` column-major, in f32; `Z_Eᵀ r` of the current state.
+    z: Vec<f32>,
+    zr: Vec<f64>,
     /// `S = P Z`, `m x m` column-major.
     s: Vec<f64>,
     /// For the current state: `y⁰`, and `P u₀`, `P v₀`, `P a₀`.
@@ -42,7 +43,22 @@ pub struct Condensation {
     pa: Vec<f64>,
     /// Whether the four above belong to the current state.
     valid: bool,
-    h: Vec<f64>,
+    /// The increment load `r = h - K_eff u₀` of the current state.
+    r: Vec<f64>,
+}
+
+/// `Σ a_i b_i` in f64, eight partial sums (vectorised; one sum is bound by add latency).
+fn dot_f32_f64(a: &[f32], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let (ac, bc) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ar, br) = (ac.remainder(), bc.remainder());
+    for (x, y) in ac.zip(bc) {
+        for q in 0..8 {
+            acc[q] += x[q] as f64 * y[q];
+        }
+    }
+    let tail: f64 = ar.iter().zip(br).map(|(&x, &y)| x as f64 * y).sum();
+    acc.iter().sum::<f64>() + tail
 }
 
 fn project(p: &SupportCoupling, u: &[f64]) -> f64 {
@@ -101,12 +117,13 @@ impl Condensation {
                 s[i * m + j] = v;
             }
         }
-        Condensation { n, m, nodes, w, z, zh: vec![0.0; ne], s, y0: vec![0.0; m], pu: vec![0.0; m], pv: vec![0.0; m], pa: vec![0.0; m], valid: false, h: vec![0.0; n] }
+        let z = z.iter().map(|&v| v as f32).collect();
+        Condensation { n, m, w, z, zr: vec![0.0; ne], s, y0: vec![0.0; m], pu: vec![0.0; m], pv: vec![0.0; m], pa: vec![0.0; m], valid: false, r: vec![0.0; n] }
     }
 
-    /// The history load of the current state, when prepared.
-    pub fn history_load(&self) -> Option<&[f64]> {
-        self.valid.then_some(&self.h[..])
+    /// The increment load of the current state, when prepared.
+    pub fn increment_load(&self) -> Option<&[f64]> {
+        self.valid.then_some(&self.r[..])
     }
 
     /// The current state changed (accept, rollback, restore).
@@ -114,25 +131,25 @@ impl Condensation {
         self.valid = false;
     }
 
-    /// `y⁰ = Zᵀ h(s₀)` and the interface projections of `s₀`, unless already done for it.
+    /// `y⁰ = P u₀ + W Z_Eᵀ r(s₀)` and the interface projections of `s₀`, unless already done
+    /// for it.
     pub fn prepare(&mut self, newmark: &mut SparseNewmark, supports: &[SupportCoupling], s0: &State) {
         if self.valid {
             return;
         }
-        self.h.iter_mut().for_each(|v| *v = 0.0);
-        newmark.add_history_load(s0, &mut self.h);
+        self.r.iter_mut().for_each(|v| *v = 0.0);
+        newmark.add_increment_load(s0, &mut self.r);
         let n = self.n;
-        let z = faer::MatRef::from_column_major_slice(&self.z, n, self.nodes.len());
-        let h = faer::ColRef::from_slice(&self.h);
-        let zh = faer::ColMut::from_slice_mut(&mut self.zh);
-        faer::linalg::matmul::matmul(zh.as_mat_mut(), faer::Accum::Replace, z.transpose(), h.as_mat(), 1.0, faer::Par::Seq);
-        for (y, w) in self.y0.iter_mut().zip(&self.w) {
-            *y = w.iter().map(|&(c, wt)| wt * self.zh[c]).sum();
+        for (c, zr) in self.zr.iter_mut().enumerate() {
+            *zr = dot_f32_f64(&self.z[c * n..(c + 1) * n], &self.r);
         }
         for (i, p) in supports.iter().enumerate() {
             self.pu[i] = project(p, &s0.u);
             self.pv[i] = project(p, &s0.v);
             self.pa[i] = project(p, &s0.a);
+        }
+        for ((y, w), pu) in self.y0.iter_mut().zip(&self.w).zip(&self.pu) {
+            *y = pu + w.iter().map(|&(c, wt)| wt * self.zr[c]).sum::<f64>();
         }
         self.valid = true;
     }

@@ -572,8 +572,8 @@ impl Continuum {
             }
         }
         let (current, trial) = self.history.current_and_trial();
-        let h = self.condensation.as_ref().and_then(|c| c.history_load());
-        self.newmark.advance_with_history(dt, current, h, &self.load, trial).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
+        let r = self.condensation.as_ref().and_then(|c| c.increment_load());
+        self.newmark.advance_with_increment_load(dt, current, r, &self.load, trial).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
         let s = self.history.trial();
         for (e, nodes) in self.mesh.elements.iter().enumerate() {
             let op = &self.stress_operators[e];
@@ -641,8 +641,9 @@ mod tests {
         println!("soil: {} DOFs; surface settlement {:.4} mm under 1 mm imposed on the springs; peak deviator stress {:.1} kPa", soil.dofs(), out[0] * 1e3, stresses[max_e] / 1e3);
     }
 
-    /// The condensed interface is the same linear algebra as the direct step: outputs of
-    /// repeated trials and the accepted states agree to round-off, with support damping too.
+    /// The condensed interface is the same linear algebra as the direct step: the accepted
+    /// states agree to round-off and the outputs of repeated trials to the f32 rounding of
+    /// `Z_E`, with support damping too.
     #[test]
     fn condensed_soil_equals_the_direct_step() {
         // Two points beyond the mesh's ends stand on the outside ground.
@@ -692,7 +693,9 @@ mod tests {
             let stress_err = direct.stress.iter().zip(&condensed.stress).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
             assert!(stress_err <= 1e-9 * direct.stress.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
         }
-        assert!(worst <= 1e-10 * scale, "interface outputs differ by {worst} (scale {scale})");
+        // The interface: Z_E is stored in f32 (condensation.rs), 1.5e-8 here, below the
+        // coupling tolerance of 1e-7.
+        assert!(worst <= 5e-8 * scale, "interface outputs differ by {worst} (scale {scale})");
         println!("condensed vs direct soil: interface outputs differ by {:.2e} of {:.2e}", worst, scale);
     }
 

@@ -148,6 +148,16 @@ pub fn mul_symmetric(a: &Csc, x: &[f64], y: &mut [f64], accumulate: bool) {
     }
 }
 
+/// Precision of a Newmark step's solve (`step_precision` in the soil's and track's sections):
+/// `single` solves for the state's increment on the f64 factor rounded to f32
+/// ([`SparseNewmark::set_single_precision_steps`]), `double` on the f64 factor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Precision {
+    Single,
+    Double,
+}
+
 /// A sparse SPD matrix factorised once; solves in place without allocating.
 pub struct Cholesky {
     symbolic: SymbolicCholesky<usize>,
@@ -175,8 +185,9 @@ struct SimplicialPattern {
 impl SimplicialPattern {
     /// `b = (L Lᵀ)⁻¹ b` with `b` in the original order. faer's generic simplicial solve takes
     /// 0.46 ms on the default track's 96,000-entry factor; these two loops take a third of it
-    /// (measured: `simplicial_substitutions_equal_faers_solve`).
-    fn solve(&mut self, l: &[f64], b: &mut [f64]) {
+    /// (measured: `simplicial_substitutions_equal_faers_solve`). `l` in f64, or rounded to
+    /// f32 (half the memory traffic; the arithmetic stays f64).
+    fn solve<T: Copy + Into<f64>>(&mut self, l: &[T], b: &mut [f64]) {
         let n = b.len();
         let x = &mut self.x;
         match &self.perm {
@@ -186,10 +197,10 @@ impl SimplicialPattern {
         let (cp, ri) = (&self.col_ptr, &self.row_idx);
         for j in 0..n {
             let (start, end) = (cp[j], cp[j + 1]);
-            let xj = x[j] / l[start];
+            let xj = x[j] / l[start].into();
             x[j] = xj;
             for (&i, &v) in ri[start + 1..end].iter().zip(&l[start + 1..end]) {
-                x[i as usize] -= v * xj;
+                x[i as usize] -= v.into() * xj;
             }
         }
         for j in (0..n).rev() {
@@ -200,15 +211,15 @@ impl SimplicialPattern {
             let mut chunks = rows.chunks_exact(4).zip(vals.chunks_exact(4));
             for (r, v) in &mut chunks {
                 for q in 0..4 {
-                    acc[q] += v[q] * x[r[q] as usize];
+                    acc[q] += v[q].into() * x[r[q] as usize];
                 }
             }
             let tail = rows.len() / 4 * 4;
             let mut s = x[j] - (acc[0] + acc[1]) - (acc[2] + acc[3]);
             for (&i, &v) in rows[tail..].iter().zip(&vals[tail..]) {
-                s -= v * x[i as usize];
+                s -= v.into() * x[i as usize];
             }
-            x[j] = s / l[start];
+            x[j] = s / l[start].into();
         }
         match &self.perm {
             Some((_, inv)) => b.iter_mut().zip(inv).for_each(|(bi, &k)| *bi = x[k]),
@@ -295,6 +306,10 @@ impl Cholesky {
 
     /// Overwrite `b` with `A⁻¹ b`.
     pub fn solve_in_place(&mut self, b: &mut [f64]) {
+        if let (Some(single), Some(pattern)) = (&self.single, &mut self.simplicial) {
+            pattern.solve(&single.values, b);
+            return;
+        }
         if let Some(single) = &mut self.single {
             for (o, &x) in single.b.iter_mut().zip(b.iter()) {
                 *o = x as f32;

@@ -22,7 +22,7 @@ use tttz_node::{Solver, SolverError};
 use tttz_numerics::hex8;
 use tttz_numerics::newmark::NewmarkParameters;
 use tttz_numerics::ordering::nested_dissection;
-use tttz_numerics::sparse::{SparseNewmark, State, Triplets};
+use tttz_numerics::sparse::{Precision, SparseNewmark, State, Triplets};
 use tttz_protocol::ports::*;
 use tttz_protocol::{Cells, NodeInfo, PortSpec, Role, Setup};
 
@@ -121,13 +121,6 @@ pub struct ContinuumSection {
     /// 0.3 s, 2e-6 of the peak displacements and 2e-5 of the peak accelerations. `"double"`
     /// where round-off equality matters (tests against the direct or monolithic solution).
     pub step_precision: Precision,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Precision {
-    Single,
-    Double,
 }
 
 /// A Kelvin-Voigt ground per area (`[soil.outside]`), default the Winkler node's subgrade:

@@ -450,10 +450,7 @@ impl SparseNewmark {
         if dt == 0.0 {
             return self.static_solve(f1, s1);
         }
-        let factorised = self.coefficients.dt;
-        if (dt - factorised).abs() > 1e-9 * factorised {
-            return Err(SparseError::StepMismatch { factorised, asked: dt });
-        }
+        self.check_step(dt)?;
         match h {
             Some(h) => self.step_with_history(s0, h, f1, s1),
             None => self.step(s0, f1, s1),
@@ -503,23 +500,21 @@ impl SparseNewmark {
         if dt == 0.0 {
             return self.static_solve(f1, s1);
         }
-        let factorised = self.coefficients.dt;
-        if (dt - factorised).abs() > 1e-9 * factorised {
-            return Err(SparseError::StepMismatch { factorised, asked: dt });
-        }
-        let k = self.coefficients;
+        self.check_step(dt)?;
         let mut rhs = std::mem::take(&mut self.rhs);
         for ((x, a), b) in rhs.iter_mut().zip(f1).zip(r) {
             *x = a + b;
         }
-        self.k_eff.solve_in_place(&mut rhs);
-        for i in 0..rhs.len() {
-            s1.u[i] = s0.u[i] + rhs[i];
-            let (v, a) = k.update(s0.u[i], s0.v[i], s0.a[i], s1.u[i]);
-            s1.v[i] = v;
-            s1.a[i] = a;
+        self.solve_increment(rhs, s0, s1);
+        Ok(())
+    }
+
+    /// A step must be the factorised one.
+    fn check_step(&self, dt: f64) -> Result<(), SparseError> {
+        let factorised = self.coefficients.dt;
+        if (dt - factorised).abs() > 1e-9 * factorised {
+            return Err(SparseError::StepMismatch { factorised, asked: dt });
         }
-        self.rhs = rhs;
         Ok(())
     }
 
@@ -547,21 +542,32 @@ impl SparseNewmark {
         self.solve_step(rhs, s0, s1);
     }
 
+    /// `K_eff u1 = rhs`; in single precision through the increment (`rhs - K_eff u0`).
     fn solve_step(&mut self, mut rhs: Vec<f64>, s0: &State, s1: &mut State) {
-        let k = self.coefficients;
         if self.k_eff.single.is_some() {
             mul_symmetric(&self.k_eff_matrix, &s0.u, &mut self.tmp, false);
             for (r, t) in rhs.iter_mut().zip(&self.tmp) {
                 *r -= t;
             }
-            self.k_eff.solve_in_place(&mut rhs);
-            for ((u1, u0), d) in s1.u.iter_mut().zip(&s0.u).zip(&rhs) {
-                *u1 = u0 + d;
-            }
-        } else {
-            self.k_eff.solve_in_place(&mut rhs);
-            s1.u.copy_from_slice(&rhs);
+            return self.solve_increment(rhs, s0, s1);
         }
+        self.k_eff.solve_in_place(&mut rhs);
+        s1.u.copy_from_slice(&rhs);
+        self.finish_step(rhs, s0, s1);
+    }
+
+    /// `K_eff (u1 - u0) = rhs`.
+    fn solve_increment(&mut self, mut rhs: Vec<f64>, s0: &State, s1: &mut State) {
+        self.k_eff.solve_in_place(&mut rhs);
+        for ((u1, u0), d) in s1.u.iter_mut().zip(&s0.u).zip(&rhs) {
+            *u1 = u0 + d;
+        }
+        self.finish_step(rhs, s0, s1);
+    }
+
+    /// Velocity and acceleration of `s1` from its displacement (Newmark); keeps the buffer.
+    fn finish_step(&mut self, rhs: Vec<f64>, s0: &State, s1: &mut State) {
+        let k = self.coefficients;
         for i in 0..rhs.len() {
             let (v, a) = k.update(s0.u[i], s0.v[i], s0.a[i], s1.u[i]);
             s1.v[i] = v;

@@ -132,8 +132,9 @@ pub fn mul(a: &Csc, x: &[f64], y: &mut [f64], accumulate: bool) {
 }
 
 /// `y = A x` (overwrite) or `y += A x` for a symmetric `A` stored in full: each entry of `y`
-/// is the dot product of a column with `x` (`A = Aᵀ`), a gather, which runs about twice as
-/// fast as [`mul`]'s scatter over the columns (measured on the soil's and track's matrices).
+/// is the dot product of a column with `x` (`A = Aᵀ`), a gather, which runs about three times
+/// as fast as [`mul`]'s scatter over the columns (7.7 -> 2.5 ms on a 2.2-million-entry
+/// stencil matrix, measured).
 pub fn mul_symmetric(a: &Csc, x: &[f64], y: &mut [f64], accumulate: bool) {
     let sym = a.symbolic();
     let (col_ptr, row_idx) = (sym.col_ptr(), sym.row_idx());
@@ -184,8 +185,8 @@ struct SimplicialPattern {
 
 impl SimplicialPattern {
     /// `b = (L Lᵀ)⁻¹ b` with `b` in the original order. faer's generic simplicial solve takes
-    /// 0.46 ms on the default track's 96,000-entry factor; these two loops take a third of it
-    /// (measured: `simplicial_substitutions_equal_faers_solve`). `l` in f64, or rounded to
+    /// 0.46 ms on the default track's 96,000-entry factor; these two loops take half of it,
+    /// 0.23 ms (measured; equality: `simplicial_substitutions_equal_faers_solve`). `l` in f64, or rounded to
     /// f32 (half the memory traffic; the arithmetic stays f64).
     fn solve<T: Copy + Into<f64>>(&mut self, l: &[T], b: &mut [f64]) {
         let n = b.len();

@@ -137,7 +137,7 @@ macro_rules! delegate_history {
         fn rollback(&mut self) {
             self.$field.rollback()
         }
-        fn checkpoint(&self) -> Result<Vec<u8>, $crate::SolverError> {
+        fn checkpoint(&mut self) -> Result<Vec<u8>, $crate::SolverError> {
             self.$field.checkpoint()
         }
         fn restore(&mut self, bytes: &[u8]) -> Result<(), $crate::SolverError> {

@@ -19,7 +19,7 @@ pub trait Solver {
     /// Back to the committed state; records made since the last commit are dropped.
     fn rollback(&mut self);
     /// The committed state (and records) as bytes.
-    fn checkpoint(&self) -> Result<Vec<u8>, SolverError>;
+    fn checkpoint(&mut self) -> Result<Vec<u8>, SolverError>;
     /// Replace the committed and current state with a checkpoint.
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError>;
     /// The committed time histories.

@@ -367,10 +367,49 @@ impl State {
 }
 
 /// `M a + C v + K u = f` with sparse matrices and a fixed step.
+/// A symmetric sparse matrix with u32 row indices, for products bound by memory traffic
+/// (12 instead of 16 bytes an entry).
+pub struct Symmetric32 {
+    col_ptr: Vec<usize>,
+    row_idx: Vec<u32>,
+    values: Vec<f64>,
+}
+
+impl Symmetric32 {
+    pub fn new(a: &Csc) -> Self {
+        let sym = a.symbolic();
+        Symmetric32 { col_ptr: sym.col_ptr().to_vec(), row_idx: sym.row_idx().iter().map(|&i| i as u32).collect(), values: a.val().to_vec() }
+    }
+
+    /// `out += A x` (column dot products, `A = Aᵀ`).
+    pub fn add_product(&self, x: &[f64], out: &mut [f64]) {
+        for (j, o) in out.iter_mut().enumerate() {
+            let (start, end) = (self.col_ptr[j], self.col_ptr[j + 1]);
+            let mut acc = 0.0;
+            for (&i, &v) in self.row_idx[start..end].iter().zip(&self.values[start..end]) {
+                acc += v * x[i as usize];
+            }
+            *o += acc;
+        }
+    }
+}
+
+/// Damping of the Rayleigh form plus a remainder, `C = alpha M + beta K + C_r`, which the
+/// increment load uses to pass over `K`'s pattern once instead of over `K` and `C`
+/// ([`SparseNewmark::set_rayleigh_damping`]).
+struct RayleighDamping {
+    alpha: f64,
+    beta: f64,
+    rest: Csc,
+    k: Symmetric32,
+}
+
 pub struct SparseNewmark {
     pub m: Csc,
     pub c: Csc,
     pub k: Csc,
+    /// `C`'s Rayleigh form, when known: the increment load's fast path.
+    rayleigh: Option<RayleighDamping>,
     coefficients: NewmarkCoefficients,
     k_eff: Cholesky,
     /// `K_eff` itself, for the increment form of single-precision steps.
@@ -397,7 +436,7 @@ impl SparseNewmark {
         let k_eff_matrix = eff.build()?;
         let k_eff = Cholesky::with_ordering(&k_eff_matrix, "effective stiffness", ordering.as_deref())?;
         let n = k.n;
-        Ok(SparseNewmark { m: m.build()?, c: c.build()?, k: k.build()?, coefficients, k_eff, k_eff_matrix, k_static: None, ordering, rhs: vec![0.0; n], tmp: vec![0.0; n] })
+        Ok(SparseNewmark { m: m.build()?, c: c.build()?, k: k.build()?, rayleigh: None, coefficients, k_eff, k_eff_matrix, k_static: None, ordering, rhs: vec![0.0; n], tmp: vec![0.0; n] })
     }
 
     pub fn dofs(&self) -> usize {
@@ -480,6 +519,22 @@ impl SparseNewmark {
     pub fn add_increment_load(&mut self, s0: &State, out: &mut [f64]) {
         let k = self.coefficients;
         let n = self.tmp.len();
+        if let Some(r) = &self.rayleigh {
+            // M (x + alpha y) + C_r y + K (beta y - u), x = c2 v + c3 a, y = c4 v + c5 a.
+            let mut y = std::mem::take(&mut self.rhs);
+            for i in 0..n {
+                y[i] = k.c4 * s0.v[i] + k.c5 * s0.a[i];
+                self.tmp[i] = k.c2 * s0.v[i] + k.c3 * s0.a[i] + r.alpha * y[i];
+            }
+            mul_symmetric(&self.m, &self.tmp, out, true);
+            mul_symmetric(&r.rest, &y, out, true);
+            for i in 0..n {
+                self.tmp[i] = r.beta * y[i] - s0.u[i];
+            }
+            r.k.add_product(&self.tmp, out);
+            self.rhs = y;
+            return;
+        }
         for i in 0..n {
             self.tmp[i] = k.c2 * s0.v[i] + k.c3 * s0.a[i];
         }
@@ -492,6 +547,29 @@ impl SparseNewmark {
             self.tmp[i] = -s0.u[i];
         }
         mul_symmetric(&self.k, &self.tmp, out, true);
+    }
+
+    /// Declare `C = alpha M + beta K + C_r` (`rest` = `C_r`): the increment load then passes
+    /// over `K`'s pattern once (with u32 indices) instead of over `K` and `C`, which is what
+    /// bounds it (one pass of the default soil's 3.6-million-entry matrices takes about 3 ms).
+    /// Checked: `C x` must equal the Rayleigh form's on a test vector, else an error names the
+    /// mismatch.
+    pub fn set_rayleigh_damping(&mut self, alpha: f64, beta: f64, rest: &Triplets) -> Result<(), SparseError> {
+        let rest = rest.build()?;
+        let n = self.tmp.len();
+        let x: Vec<f64> = (0..n).map(|i| ((i as f64) * 0.618).sin() + 0.5).collect();
+        let mut products = [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        for (a, y) in [&self.c, &self.m, &self.k, &rest].into_iter().zip(products.iter_mut()) {
+            mul_symmetric(a, &x, y, false);
+        }
+        let [cx, mx, kx, rx] = &products;
+        let scale = cx.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
+        let err = (0..n).map(|i| (cx[i] - (alpha * mx[i] + beta * kx[i] + rx[i])).abs()).fold(0.0, f64::max);
+        if err > 1e-10 * scale {
+            return Err(SparseError::Assembly(format!("the damping matrix is not alpha M + beta K + the given rest (differs by {err:e} of {scale:e})")));
+        }
+        self.rayleigh = Some(RayleighDamping { alpha, beta, rest, k: Symmetric32::new(&self.k) });
+        Ok(())
     }
 
     /// [`SparseNewmark::advance`] with the increment load `r` of `s0` when the caller keeps it
@@ -636,6 +714,47 @@ mod tests {
         mul(&a, &x, &mut y1, true);
         mul_symmetric(&a, &x, &mut y2, true);
         assert!(y1.iter().zip(&y2).all(|(p, q)| (p - q).abs() < 1e-12));
+    }
+
+    /// The increment load through the Rayleigh form equals the one through `C`, and a wrong
+    /// Rayleigh form is refused.
+    #[test]
+    fn rayleigh_increment_load_equals_the_general_one() {
+        let k = stencil(6, 4, 3);
+        let n = k.ncols();
+        let mut kt = Triplets::new(n);
+        let sym = k.symbolic();
+        for j in 0..n {
+            for p in sym.col_ptr()[j]..sym.col_ptr()[j + 1] {
+                kt.add(sym.row_idx()[p], j, k.val()[p]);
+            }
+        }
+        let (mut m, mut rest) = (Triplets::new(n), Triplets::new(n));
+        for i in 0..n {
+            m.add(i, i, 1.0 + (i % 7) as f64);
+            if i % 5 == 0 {
+                rest.add(i, i, 3.0);
+            }
+        }
+        let (alpha, beta) = (0.7, 2e-3);
+        let mut c = rest.clone();
+        c.extend_scaled(&m, alpha);
+        c.extend_scaled(&kt, beta);
+        let mut general = SparseNewmark::new(&m, &c, &kt, NewmarkParameters::default(), 1e-3).unwrap();
+        let mut fast = SparseNewmark::new(&m, &c, &kt, NewmarkParameters::default(), 1e-3).unwrap();
+        assert!(fast.set_rayleigh_damping(alpha, 2.0 * beta, &rest).is_err());
+        fast.set_rayleigh_damping(alpha, beta, &rest).unwrap();
+        let s = State {
+            u: (0..n).map(|i| (i as f64 * 1.1).sin() + 0.5).collect(),
+            v: (0..n).map(|i| (i as f64 * 0.3).sin()).collect(),
+            a: (0..n).map(|i| (i as f64 * 0.7).cos()).collect(),
+        };
+        let (mut a, mut b) = (vec![1.0; n], vec![1.0; n]);
+        general.add_increment_load(&s, &mut a);
+        fast.add_increment_load(&s, &mut b);
+        let scale = a.iter().fold(0.0, |m: f64, x| m.max(x.abs()));
+        let err = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        assert!(err < 1e-13 * scale, "Rayleigh increment load differs by {err} of {scale}");
     }
 
     #[test]

@@ -267,7 +267,7 @@ impl Solver for Settlement {
     fn rollback(&mut self) {
         self.pending = None;
     }
-    fn checkpoint(&self) -> Result<Vec<u8>, SolverError> {
+    fn checkpoint(&mut self) -> Result<Vec<u8>, SolverError> {
         bincode::serde::encode_to_vec(&self.state, bincode::config::standard()).map_err(|e| SolverError::Model(format!("settlement checkpoint: {e}")))
     }
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError> {

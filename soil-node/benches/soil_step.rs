@@ -31,36 +31,59 @@ fn main() {
         interfaces: "support_stiffness_per_area = 4.5e9\ntrack_soil_exchange = \"displacement\"\n".into(),
         upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None }],
     };
+    for speculative in [false, true] {
+        let mut setup = setup.clone();
+        setup.section = format!("speculative_steps = {speculative}\n{}", setup.section);
+        run(&setup, speculative);
+    }
+}
+
+/// Steps as the orchestrator drives the soil: three trials, then a commit.
+fn run(setup: &Setup, speculative: bool) {
+    let n = setup.upstream[0].len;
     let t0 = Instant::now();
-    let mut soil = Continuum::new(&setup).expect("soil");
+    let mut soil = Continuum::new(setup).expect("soil");
     let build = t0.elapsed().as_secs_f64();
     let info = soil.info();
     let ne = info.outputs[2].len;
-    let mut input = vec![1e-4; 2 * n];
-    input[n..].iter_mut().for_each(|v| *v = 0.0);
     let mut out = vec![0.0; 2 * n + ne];
     let steps = 20;
     let (mut trial_s, mut commit_s) = (0.0, 0.0);
+    let clock = Instant::now();
     for i in 0..steps {
+        let input: Vec<f64> = (0..2 * n).map(|j| if j < n { 1e-4 * (1.0 + 0.1 * (i as f64 * 0.2 + j as f64).sin()) } else { 0.0 }).collect();
         let t1 = Instant::now();
         for _ in 0..3 {
-            soil.trial(i as f64 * 6e-4, 6e-4, &input, &mut out).unwrap();
+            soil.trial((i + 1) as f64 * 6e-4, 6e-4, &input, &mut out).unwrap();
         }
         let t2 = Instant::now();
-        soil.accept().unwrap();
         soil.commit().unwrap();
         trial_s += (t2 - t1).as_secs_f64() / 3.0;
         commit_s += t2.elapsed().as_secs_f64();
     }
-    let step = (trial_s + commit_s) / steps as f64;
-    println!("per step: trial {:.3} ms (each of 3), accept + commit {:.2} ms", trial_s / steps as f64 * 1e3, commit_s / steps as f64 * 1e3);
+    soil.current_state().unwrap();
+    let step = clock.elapsed().as_secs_f64() / steps as f64;
+    println!(
+        "speculative steps {speculative}: per step {:.2} ms (trial {:.3} ms each of 3, commit {:.2} ms on the main thread)",
+        step * 1e3,
+        trial_s / steps as f64 * 1e3,
+        commit_s / steps as f64 * 1e3
+    );
     let nd = soil.dofs();
+    let state = soil.current_state().unwrap().clone();
+    let mut r = vec![0.0; nd];
+    let t3 = Instant::now();
+    for _ in 0..steps {
+        soil.newmark_mut().unwrap().add_increment_load(&state, &mut r);
+    }
+    let load = t3.elapsed().as_secs_f64() / steps as f64;
     let mut b = vec![1.0; nd];
     let t2 = Instant::now();
     for _ in 0..steps {
-        soil.newmark_mut().solve_effective(&mut b);
+        soil.newmark_mut().unwrap().solve_effective(&mut b);
     }
     let solve = t2.elapsed().as_secs_f64() / steps as f64;
-    println!("factor nonzeros {} ({:.0} MB), bare solve {:.2} ms", soil.newmark_mut().factor_nonzeros(), soil.newmark_mut().factor_nonzeros() as f64 * 8e-6, solve * 1e3);
-    println!("soil {} DOFs, {} elements, {} support points: build+factor {:.2} s, step {:.2} ms ({})", soil.dofs(), ne, n, build, step * 1e3, info.notes.join("; "));
+    let nnz = soil.newmark_mut().unwrap().factor_nonzeros();
+    println!("factor nonzeros {} ({:.0} MB), bare solve {:.2} ms, increment load {:.2} ms", nnz, nnz as f64 * 8e-6, solve * 1e3, load * 1e3);
+    println!("soil {} DOFs, {} elements, {} support points: build+factor+condense {:.2} s ({})", soil.dofs(), ne, n, build, info.notes.join("; "));
 }

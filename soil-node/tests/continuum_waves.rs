@@ -119,8 +119,8 @@ impl Driver {
     }
 
     /// Vertical (downward) displacement of a node, m.
-    fn uz(&self, node: usize) -> f64 {
-        self.soil.current_state().u[3 * node + 2]
+    fn uz(&mut self, node: usize) -> f64 {
+        self.soil.current_state().unwrap().u[3 * node + 2]
     }
 }
 
@@ -219,7 +219,8 @@ fn column_with_zero_poisson_carries_the_closed_form_plane_wave() {
             }
         }
         // Only the column above the deepest monitor: the ground below is not 1D.
-        let (s, mesh) = (run.soil.current_state(), run.soil.mesh());
+        let s = run.soil.current_state().unwrap().clone();
+        let mesh = run.soil.mesh();
         lateral = (0..mesh.nodes.len())
             .filter(|&n| mesh.nodes[n][2] <= depths[2])
             .map(|n| s.u[3 * n].abs().max(s.u[3 * n + 1].abs()))
@@ -406,10 +407,10 @@ fn viscous_boundaries_absorb_the_energy_of_a_surface_pulse() {
         work += run.surface().iter().zip(&y_prev).zip(&ks).map(|((y, y0), ka)| 0.5 * ka * (u_track + u_prev) * (y - y0)).sum::<f64>();
         y_prev.copy_from_slice(run.surface());
         u_prev = u_track;
-        let state = run.soil.current_state().clone();
+        let state = run.soil.current_state().unwrap().clone();
         v_sum.iter_mut().zip(state.v.iter().zip(&v_prev)).for_each(|(s, (a, b))| *s = a + b);
         v_prev.copy_from_slice(&state.v);
-        let newmark = run.soil.newmark_mut();
+        let newmark = run.soil.newmark_mut().unwrap();
         absorbed += dt / 4.0 * quadratic_form(&newmark.c, &v_sum, &mut scratch);
         kinetic = 0.5 * quadratic_form(&newmark.m, &state.v, &mut scratch);
         total = kinetic + 0.5 * quadratic_form(&newmark.k, &state.u, &mut scratch);

@@ -244,7 +244,7 @@ impl Solver for SlabTrack {
         self.history_load_valid = false;
         self.history.rollback()
     }
-    fn checkpoint(&self) -> Result<Vec<u8>, SolverError> {
+    fn checkpoint(&mut self) -> Result<Vec<u8>, SolverError> {
         self.history.checkpoint()
     }
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError> {

@@ -56,7 +56,7 @@ impl Solver for Loopback {
         Ok(())
     }
     fn rollback(&mut self) {}
-    fn checkpoint(&self) -> Result<Vec<u8>, SolverError> {
+    fn checkpoint(&mut self) -> Result<Vec<u8>, SolverError> {
         Ok(Vec::new())
     }
     fn restore(&mut self, _bytes: &[u8]) -> Result<(), SolverError> {

@@ -17,6 +17,12 @@
 //! so that its rounding scales with the step's change of state (f64 sums). A coupling iteration then costs a dense `m x m` product
 //! instead of a sparse solve of the whole soil; the full state is solved once, when the step
 //! is accepted. The result is the same linear algebra as the direct step (tested to round-off).
+//!
+//! For the speculative steps ([`super::speculation`]) the condensation also gives `G`, how the
+//! *next* step's `y⁰` answers to this step's support forces: with `Δg` changing `u₁` by
+//! `δu = Z Δg` (and `v₁`, `a₁` by the Newmark update), `y⁰` of the step from `s₁` changes by
+//! `P δu + W Z_Eᵀ r(δs) = G Δg`, `G = W (E Z_E + Z_Eᵀ R) Wᵀ`, `R = [r(δs_c)]` one column per
+//! interface node.
 
 use tttz_numerics::newmark::NewmarkCoefficients;
 use tttz_numerics::sparse::{SparseNewmark, State};
@@ -26,6 +32,7 @@ use super::SupportCoupling;
 /// Support points per blocked solve (bounds the scratch memory).
 const BLOCK: usize = 64;
 
+/// The heavy part, with the soil's state: `Z_E` and the increment load.
 pub struct Condensation {
     n: usize,
     m: usize,
@@ -34,17 +41,31 @@ pub struct Condensation {
     /// `Z_E = K_eff⁻¹ Eᵀ`, `n x nodes` column-major, in f32; `Z_Eᵀ r` of the current state.
     z: Vec<f32>,
     zr: Vec<f64>,
-    /// `S = P Z`, `m x m` column-major.
-    s: Vec<f64>,
-    /// For the current state: `y⁰`, and `P u₀`, `P v₀`, `P a₀`.
-    y0: Vec<f64>,
-    pu: Vec<f64>,
-    pv: Vec<f64>,
-    pa: Vec<f64>,
-    /// Whether the four above belong to the current state.
-    valid: bool,
-    /// The increment load `r = h - K_eff u₀` of the current state.
+    /// The increment load `r = h - K_eff u₀` of the current state, when `valid`.
     r: Vec<f64>,
+    valid: bool,
+}
+
+/// The light part, on the node's main thread: `S`, `G` and the current state's [`Prepared`].
+pub struct InterfaceResponse {
+    m: usize,
+    /// `S = P Z` and `G` (module doc), `m x m`.
+    s: Vec<f64>,
+    g: Vec<f64>,
+    /// `∂(v₁, a₁)/∂u₁` of the Newmark update.
+    dv_du: f64,
+    da_du: f64,
+    pub prepared: Option<Prepared>,
+}
+
+/// What a step from a state `s₀` needs of it at the interface: `y⁰`, and `P u₀`, `P v₀`,
+/// `P a₀`.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    pub y0: Vec<f64>,
+    pub pu: Vec<f64>,
+    pub pv: Vec<f64>,
+    pub pa: Vec<f64>,
 }
 
 /// `Σ a_i b_i` in f64, eight partial sums (vectorised; one sum is bound by add latency).
@@ -65,6 +86,24 @@ fn project(p: &SupportCoupling, u: &[f64]) -> f64 {
     p.weights.iter().map(|(node, w)| w * u[3 * node + 2]).sum()
 }
 
+/// `W A Wᵀ` for an `ne x ne` column-major `a` (`m x m`, column-major).
+fn congruence(w: &[Vec<(usize, f64)>], a: &[f64], ne: usize) -> Vec<f64> {
+    let m = w.len();
+    let mut out = vec![0.0; m * m];
+    for i in 0..m {
+        for j in 0..m {
+            let mut v = 0.0;
+            for &(ci, wi) in &w[i] {
+                for &(cj, wj) in &w[j] {
+                    v += wj * a[ci * ne + cj] * wi;
+                }
+            }
+            out[i * m + j] = v;
+        }
+    }
+    out
+}
+
 impl Condensation {
     /// The surface nodes the support points' interpolation touches (nonzero weights).
     pub fn interface_nodes(supports: &[SupportCoupling]) -> Vec<usize> {
@@ -74,12 +113,12 @@ impl Condensation {
         nodes
     }
 
-    /// Bytes `Z_E` takes for `n` DOFs and these support points.
+    /// Bytes `Z_E` and the scratch of `G` take for `n` DOFs and these support points.
     pub fn memory(n: usize, supports: &[SupportCoupling]) -> usize {
-        8 * n * Self::interface_nodes(supports).len()
+        16 * n * Self::interface_nodes(supports).len()
     }
 
-    pub fn new(newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> Self {
+    pub fn new(newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> (Self, InterfaceResponse) {
         let n = newmark.dofs();
         let m = supports.len();
         let nodes = Self::interface_nodes(supports);
@@ -105,23 +144,36 @@ impl Condensation {
                 ez[c * ne + r] = z[c * n + 3 * node + 2];
             }
         }
-        let mut s = vec![0.0; m * m];
-        for i in 0..m {
-            for j in 0..m {
-                let mut v = 0.0;
-                for &(ci, wi) in &w[i] {
-                    for &(cj, wj) in &w[j] {
-                        v += wj * ez[ci * ne + cj] * wi;
-                    }
-                }
-                s[i * m + j] = v;
+        let s = congruence(&w, &ez, ne);
+        // G = W (E Z_E + Z_Eᵀ R) Wᵀ, R's columns the increment loads of the states Z_E's
+        // columns make (module doc).
+        let k = *newmark.coefficients();
+        let (dv_du, da_du) = k.update(0.0, 0.0, 0.0, 1.0);
+        let mut rz = vec![0.0; n * ne];
+        let mut delta = State::zeros(n);
+        for c in 0..ne {
+            let col = &z[c * n..(c + 1) * n];
+            for i in 0..n {
+                (delta.u[i], delta.v[i], delta.a[i]) = (col[i], dv_du * col[i], da_du * col[i]);
             }
+            newmark.add_increment_load(&delta, &mut rz[c * n..(c + 1) * n]);
         }
+        let mut zr = faer::Mat::<f64>::zeros(ne, ne);
+        let zm = faer::MatRef::from_column_major_slice(&z, n, ne);
+        let rm = faer::MatRef::from_column_major_slice(&rz, n, ne);
+        faer::linalg::matmul::matmul(zr.as_mut(), faer::Accum::Replace, zm.transpose(), rm, 1.0, faer::Par::Seq);
+        drop(rz);
+        let ge: Vec<f64> = (0..ne * ne).map(|i| ez[i] + zr[(i % ne, i / ne)]).collect();
+        let g = congruence(&w, &ge, ne);
+        tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil interface response of the next step");
         let z = z.iter().map(|&v| v as f32).collect();
-        Condensation { n, m, w, z, zr: vec![0.0; ne], s, y0: vec![0.0; m], pu: vec![0.0; m], pv: vec![0.0; m], pa: vec![0.0; m], valid: false, r: vec![0.0; n] }
+        (
+            Condensation { n, m, w, z, zr: vec![0.0; ne], r: vec![0.0; n], valid: false },
+            InterfaceResponse { m, s, g, dv_du, da_du, prepared: None },
+        )
     }
 
-    /// The increment load of the current state, when prepared.
+    /// The increment load of the current state, when computed.
     pub fn increment_load(&self) -> Option<&[f64]> {
         self.valid.then_some(&self.r[..])
     }
@@ -131,44 +183,95 @@ impl Condensation {
         self.valid = false;
     }
 
-    /// `y⁰ = P u₀ + W Z_Eᵀ r(s₀)` and the interface projections of `s₀`, unless already done
-    /// for it.
-    pub fn prepare(&mut self, newmark: &mut SparseNewmark, supports: &[SupportCoupling], s0: &State) {
-        if self.valid {
-            return;
+    /// The increment load `r(s₀)` of the current state `s₀`, unless already computed.
+    pub fn increment(&mut self, newmark: &mut SparseNewmark, s0: &State) {
+        if !self.valid {
+            self.r.iter_mut().for_each(|v| *v = 0.0);
+            newmark.add_increment_load(s0, &mut self.r);
+            self.valid = true;
         }
+    }
+
+    /// `y⁰ = P u₀ + W Z_Eᵀ r(s₀)` and the interface projections of the current state `s₀`.
+    pub fn prepare(&mut self, newmark: &mut SparseNewmark, supports: &[SupportCoupling], s0: &State) -> Prepared {
+        self.increment(newmark, s0);
+        self.prepare_from_load(supports, s0)
+    }
+
+    /// [`Condensation::prepare`] for a state other than the current one (a speculative step):
+    /// its increment load goes into the scratch, so the current state's is lost.
+    pub fn prepare_other(&mut self, newmark: &mut SparseNewmark, supports: &[SupportCoupling], s: &State) -> Prepared {
+        self.valid = false;
         self.r.iter_mut().for_each(|v| *v = 0.0);
-        newmark.add_increment_load(s0, &mut self.r);
+        newmark.add_increment_load(s, &mut self.r);
+        self.prepare_from_load(supports, s)
+    }
+
+    fn prepare_from_load(&mut self, supports: &[SupportCoupling], s0: &State) -> Prepared {
         let n = self.n;
         for (c, zr) in self.zr.iter_mut().enumerate() {
             *zr = dot_f32_f64(&self.z[c * n..(c + 1) * n], &self.r);
         }
-        for (i, p) in supports.iter().enumerate() {
-            self.pu[i] = project(p, &s0.u);
-            self.pv[i] = project(p, &s0.v);
-            self.pa[i] = project(p, &s0.a);
+        let m = self.m;
+        let mut p = Prepared { y0: vec![0.0; m], pu: vec![0.0; m], pv: vec![0.0; m], pa: vec![0.0; m] };
+        for (i, sp) in supports.iter().enumerate() {
+            p.pu[i] = project(sp, &s0.u);
+            p.pv[i] = project(sp, &s0.v);
+            p.pa[i] = project(sp, &s0.a);
+            p.y0[i] = p.pu[i] + self.w[i].iter().map(|&(c, wt)| wt * self.zr[c]).sum::<f64>();
         }
-        for ((y, w), pu) in self.y0.iter_mut().zip(&self.w).zip(&self.pu) {
-            *y = pu + w.iter().map(|&(c, wt)| wt * self.zr[c]).sum::<f64>();
-        }
-        self.valid = true;
+        p
     }
 
-    /// The interface displacement `y = y⁰ + S g` and velocity (Newmark update of the
-    /// projections) for the support forces `g`. Needs [`Condensation::prepare`].
-    pub fn interface(&self, k: &NewmarkCoefficients, g: &[f64], y: &mut [f64], yv: &mut [f64]) {
-        debug_assert!(self.valid, "prepare before interface");
-        let m = self.m;
-        y.copy_from_slice(&self.y0);
-        for (i, &gi) in g.iter().enumerate() {
-            if gi != 0.0 {
-                for (yj, sij) in y.iter_mut().zip(&self.s[i * m..(i + 1) * m]) {
-                    *yj += sij * gi;
+    /// `δu += Z Δg = Z_E Wᵀ Δg`: the displacement the support forces `Δg` add to a step.
+    pub fn add_response(&self, dg: &[f64], du: &mut [f64]) {
+        let mut q = vec![0.0; self.zr.len()];
+        for (wi, &gi) in self.w.iter().zip(dg) {
+            for &(c, wt) in wi {
+                q[c] += wt * gi;
+            }
+        }
+        let n = self.n;
+        for (c, &qc) in q.iter().enumerate() {
+            if qc != 0.0 {
+                for (d, &zc) in du.iter_mut().zip(&self.z[c * n..(c + 1) * n]) {
+                    *d += zc as f64 * qc;
                 }
             }
         }
-        for i in 0..m {
-            yv[i] = k.update(self.pu[i], self.pv[i], self.pa[i], y[i]).0;
+    }
+}
+
+impl InterfaceResponse {
+    /// The interface displacement `y = y⁰ + S g` and velocity (Newmark update of the
+    /// projections) for the support forces `g`, from the current state's [`Prepared`].
+    pub fn interface(&self, k: &NewmarkCoefficients, g: &[f64], y: &mut [f64], yv: &mut [f64]) {
+        let p = self.prepared.as_ref().expect("prepare before interface");
+        y.copy_from_slice(&p.y0);
+        add_product(&self.s, self.m, g, 1.0, y);
+        for i in 0..self.m {
+            yv[i] = k.update(p.pu[i], p.pv[i], p.pa[i], y[i]).0;
+        }
+    }
+
+    /// `p` of a step's speculative state, for its state under `Δg` more support force:
+    /// `y⁰ += G Δg`, `P u += S Δg`, and `P v`, `P a` by the Newmark update.
+    pub fn corrected(&self, mut p: Prepared, dg: &[f64]) -> Prepared {
+        add_product(&self.g, self.m, dg, 1.0, &mut p.y0);
+        add_product(&self.s, self.m, dg, 1.0, &mut p.pu);
+        add_product(&self.s, self.m, dg, self.dv_du, &mut p.pv);
+        add_product(&self.s, self.m, dg, self.da_du, &mut p.pa);
+        p
+    }
+}
+
+/// `y += c A x` for a symmetric `m x m` `A`.
+fn add_product(a: &[f64], m: usize, x: &[f64], c: f64, y: &mut [f64]) {
+    for (i, &xi) in x.iter().enumerate() {
+        if xi != 0.0 {
+            for (yj, aij) in y.iter_mut().zip(&a[i * m..(i + 1) * m]) {
+                *yj += c * aij * xi;
+            }
         }
     }
 }

@@ -13,7 +13,12 @@
 //! stresses are measured from the equilibrium under self-weight (the model is linear).
 
 pub mod condensation;
+mod core;
 pub mod mesh;
+pub mod speculation;
+mod worker;
+
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use tttz_node::history::History;
@@ -27,7 +32,10 @@ use tttz_protocol::ports::*;
 use tttz_protocol::{Cells, NodeInfo, PortSpec, Role, Setup};
 
 use crate::winkler::{KelvinVoigtPoint, K30_SUBGRADE, SUBGRADE_IMPEDANCE};
-use condensation::Condensation;
+use condensation::{Condensation, InterfaceResponse};
+use self::core::Core;
+use speculation::Speculation;
+use worker::Worker;
 use mesh::{Geometry, Mesh, Zone};
 
 /// One zone's elastic properties.
@@ -121,6 +129,11 @@ pub struct ContinuumSection {
     /// 0.3 s, 2e-6 of the peak displacements and 2e-5 of the peak accelerations. `"double"`
     /// where round-off equality matters (tests against the direct or monolithic solution).
     pub step_precision: Precision,
+    /// Compute each step on a worker thread while the partners iterate on the window, from
+    /// predicted support forces, and correct it by linearity at the commit (see
+    /// [`speculation`]; needs `interface_condensation`). The results are the same to round-off;
+    /// `false` steps on the main thread after the window has converged.
+    pub speculative_steps: bool,
 }
 
 /// A Kelvin-Voigt ground per area (`[soil.outside]`), default the Winkler node's subgrade:
@@ -165,6 +178,7 @@ impl Default for ContinuumSection {
             outside: OutsideGround::default(),
             interface_condensation: true,
             step_precision: Precision::Single,
+            speculative_steps: true,
         }
     }
 }
@@ -183,30 +197,41 @@ struct Pending {
 }
 
 pub struct Continuum {
-    mesh: Mesh,
-    newmark: SparseNewmark,
+    mesh: Arc<Mesh>,
+    /// The soil's state and what works on it, on this thread or lent to the worker
+    /// ([`speculation`]).
+    core: Worker<Core, Vec<f64>>,
+    dofs: usize,
+    coefficients: tttz_numerics::newmark::NewmarkCoefficients,
     /// The support points on the mesh (`mesh_points[i]` is the port index of `supports[i]`)
     /// and those beyond its ends, on the Kelvin-Voigt ground of `[soil.outside]`.
-    supports: Vec<SupportCoupling>,
+    supports: Arc<[SupportCoupling]>,
     mesh_points: Vec<usize>,
     outside: Vec<(usize, KelvinVoigtPoint)>,
     /// The outside points' states: committed, current, trial (`u`, `v`, `a` per point).
     outside_states: [State; 3],
     points: Vec<[f64; 3]>,
     areas: Vec<f64>,
-    /// Per element: `D B(0)` (6 x 24), the centroid stress from the element's DOFs.
-    stress_operators: Vec<Box<[[f64; 24]; 6]>>,
-    history: History<State>,
-    load: Vec<f64>,
-    monitors: Vec<(usize, [(usize, f64); 4])>,
-    condensation: Option<Condensation>,
+    /// `S`, `G` and what a step from the current state needs (condensation on).
+    response: Option<InterfaceResponse>,
+    speculative_steps: bool,
+    /// The step the worker computes ahead of the partners, if any.
+    speculation: Option<Speculation>,
+    /// The support forces and time of the last accepted step (and of the one before, if it
+    /// was the step just before): the next speculation extrapolates them.
+    accepted_g: Option<(f64, Vec<f64>)>,
+    accepted_before: Option<(f64, Vec<f64>)>,
+    /// The support forces of the last trial solved in full.
+    full_trial_g: Option<(f64, Vec<f64>)>,
     pending: Option<Pending>,
     /// A trial has been made and not accepted yet.
     unaccepted: bool,
-    /// Deviator stress per element of the last trial solved in full, and of the last accepted
-    /// state.
-    trial_stress: Vec<f64>,
+    /// Deviator stress per element of the last accepted state; a job posts it when
+    /// `stress_due` (speculative commit).
     stress: Vec<f64>,
+    stress_due: bool,
+    /// Deviator stress of the last trial solved in full.
+    trial_stress: Vec<f64>,
     support: SupportInterface,
     /// Scratch: surface displacement and velocity at the support points.
     y: Vec<f64>,
@@ -260,6 +285,9 @@ impl Continuum {
         }
         c.extend_scaled(&m, s.rayleigh_alpha);
         c.extend_scaled(&k, s.rayleigh_beta);
+        // What the boundaries and supports add to C beyond alpha M + beta K (their springs are
+        // in K too): the increment load's fast path (`set_rayleigh_damping`).
+        let mut c_rest = Triplets::new(n);
         // Viscous-spring boundaries.
         let r = g.layer_bottoms[2] + g.ground_depth;
         for f in &mesh.boundary {
@@ -275,6 +303,7 @@ impl Continuum {
                     let cb = mat.density * if normal { cp } else { cs };
                     k.add(3 * node + axis, 3 * node + axis, kb * a);
                     c.add(3 * node + axis, 3 * node + axis, cb * a);
+                    c_rest.add(3 * node + axis, 3 * node + axis, cb * a - s.rayleigh_beta * kb * a);
                 }
             }
         }
@@ -304,6 +333,7 @@ impl Continuum {
                 for &(b, wb) in &weights {
                     k.add(3 * a + 2, 3 * b + 2, kp * wa * wb);
                     c.add(3 * a + 2, 3 * b + 2, cp * wa * wb);
+                    c_rest.add(3 * a + 2, 3 * b + 2, (cp - s.rayleigh_beta * kp) * wa * wb);
                 }
             }
             supports.push(SupportCoupling { weights, k: kp, c: cp });
@@ -317,21 +347,23 @@ impl Continuum {
         };
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil assembled");
         let mut newmark = SparseNewmark::with_ordering(&m, &c, &k, s.newmark, setup.dt, ordering).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
-        let condensation = if s.interface_condensation && setup.dt > 0.0 {
+        newmark.set_rayleigh_damping(s.rayleigh_alpha, s.rayleigh_beta, &c_rest).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
+        let (condensation, response) = if s.interface_condensation && setup.dt > 0.0 {
             let bytes = Condensation::memory(n, &supports);
             if bytes > 8 << 30 {
                 return Err(SolverError::config("soil.interface_condensation", format!("would take {:.1} GB for {n} DOFs and {} support points; set it false", bytes as f64 / 1e9, supports.len())));
             }
             tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil factorised");
-            Some(Condensation::new(&mut newmark, &supports))
+            let (c, r) = Condensation::new(&mut newmark, &supports);
+            (Some(c), Some(r))
         } else {
-            None
+            (None, None)
         };
         newmark.set_single_precision_steps(s.step_precision == Precision::Single);
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil set up");
         // Surface displacement, then acceleration, under the track centre at each monitor.
         let on_mesh: Vec<(f64, [(usize, f64); 4])> = s.monitors.iter().filter_map(|&x| mesh.surface_weights(x, 0.0).map(|w| (x, w))).collect();
-        let monitors: Vec<(usize, [(usize, f64); 4])> = on_mesh.iter().map(|(_, w)| (0, *w)).collect();
+        let monitors: Vec<[(usize, f64); 4]> = on_mesh.iter().map(|(_, w)| *w).collect();
         let names: Vec<(String, String)> = on_mesh
             .iter()
             .map(|(x, _)| (format!("surface_w_x{x}"), "m".to_string()))
@@ -339,24 +371,43 @@ impl Continuum {
             .collect();
         let history = History::new(State::zeros(n), names, vec![0.0; 2 * monitors.len()]);
         let mesh_elements = mesh.elements.len();
+        let mesh = Arc::new(mesh);
+        let supports: Arc<[SupportCoupling]> = supports.into();
+        let coefficients = *newmark.coefficients();
+        let core = Core {
+            mesh: mesh.clone(),
+            supports: supports.clone(),
+            newmark,
+            history,
+            stress_operators,
+            monitors,
+            condensation,
+            trial_stress: vec![0.0; mesh_elements],
+            load: vec![0.0; n],
+            prepared_next: None,
+        };
         Ok(Continuum {
             points: port.points.clone(),
             areas: port.areas.clone(),
             mesh,
-            newmark,
+            core: Worker::new(core, "soil-step"),
+            dofs: n,
+            coefficients,
             supports,
             mesh_points,
             outside_states: std::array::from_fn(|_| State::zeros(outside.len())),
             outside,
-            stress_operators,
-            history,
-            load: vec![0.0; n],
-            monitors,
-            condensation,
+            speculative_steps: s.speculative_steps && response.is_some(),
+            response,
+            speculation: None,
+            accepted_g: None,
+            accepted_before: None,
+            full_trial_g: None,
             pending: None,
             unaccepted: false,
-            trial_stress: vec![0.0; mesh_elements],
             stress: vec![0.0; mesh_elements],
+            stress_due: false,
+            trial_stress: vec![0.0; mesh_elements],
             support,
             y: vec![0.0; port.len],
             yv: vec![0.0; port.len],
@@ -364,21 +415,45 @@ impl Continuum {
     }
 
     pub fn dofs(&self) -> usize {
-        3 * self.mesh.nodes.len()
+        self.dofs
     }
 
-    pub fn newmark_mut(&mut self) -> &mut SparseNewmark {
-        &mut self.newmark
+    /// The Newmark system (after the running step, if any).
+    pub fn newmark_mut(&mut self) -> Result<&mut SparseNewmark, SolverError> {
+        Ok(&mut self.core.get()?.newmark)
     }
 
     pub fn mesh(&self) -> &Mesh {
         &self.mesh
     }
 
-    /// The committed (current) state: displacement, velocity, acceleration per DOF
-    /// (`3 node + axis`, z downward), measured from the self-weight equilibrium.
-    pub fn current_state(&self) -> &State {
-        self.history.current()
+    /// The current state: displacement, velocity, acceleration per DOF (`3 node + axis`,
+    /// z downward), measured from the self-weight equilibrium.
+    pub fn current_state(&mut self) -> Result<&State, SolverError> {
+        Ok(self.core.get()?.history.current())
+    }
+
+    /// Deviator stress per element of the last accepted state.
+    pub fn accepted_stress(&mut self) -> Result<&[f64], SolverError> {
+        self.take_stress()?;
+        Ok(&self.stress)
+    }
+
+    /// The stresses a speculative commit's job posts.
+    fn take_stress(&mut self) -> Result<(), SolverError> {
+        if self.stress_due {
+            self.stress = self.core.next_note()?.ok_or_else(|| SolverError::Model("soil: the step's stresses were not posted".into()))?;
+            self.stress_due = false;
+        }
+        Ok(())
+    }
+
+    /// Before work that overwrites the core's trial state: the speculation is dropped (after
+    /// its job is done, [`Worker::get`]).
+    fn drop_speculation(&mut self) -> Result<(), SolverError> {
+        self.take_stress()?;
+        self.speculation = None;
+        self.core.get().map(|_| ())
     }
 }
 
@@ -424,13 +499,14 @@ impl Solver for Continuum {
             .collect(),
             initial_output: vec![0.0; self.interface_len() + ne],
             notes: vec![format!(
-                "{} nodes, {} hexahedra, {} DOFs; {} support points on the mesh, {} beyond its ends on the outside ground; interface condensation {}",
+                "{} nodes, {} hexahedra, {} DOFs; {} support points on the mesh, {} beyond its ends on the outside ground; interface condensation {}, speculative steps {}",
                 self.mesh.nodes.len(),
                 ne,
                 self.dofs(),
                 self.supports.len(),
                 self.outside.len(),
-                if self.condensation.is_some() { "on" } else { "off" }
+                if self.response.is_some() { "on" } else { "off" },
+                if self.speculative_steps { "on" } else { "off" }
             )],
         }
     }
@@ -450,66 +526,105 @@ impl Solver for Continuum {
                 output[n + i] = second;
             }
         }
-        output[interface_len..].copy_from_slice(if self.pending.is_some() { &self.stress } else { &self.trial_stress });
         (self.y, self.yv) = (y, yv);
-        result
+        result?;
+        self.take_stress()?;
+        output[interface_len..].copy_from_slice(if self.pending.is_some() { &self.stress } else { &self.trial_stress });
+        Ok(())
     }
 
     fn accept(&mut self) -> Result<(), SolverError> {
-        if let Some(Pending { t, dt, g }) = self.pending.take() {
-            self.solve_full(t, dt, &g)?;
+        let pending = self.pending.take();
+        self.drop_speculation()?;
+        let core = self.core.get()?;
+        let accepted = match pending {
+            Some(Pending { t, dt, g }) => {
+                core.solve_full(t, dt, &g)?;
+                self.trial_stress.copy_from_slice(&core.trial_stress);
+                Some((t, g))
+            }
+            None => self.full_trial_g.take(),
+        };
+        core.history.accept()?;
+        if let Some(c) = core.condensation.as_mut() {
+            c.invalidate();
         }
-        self.history.accept()?;
+        if let Some(r) = self.response.as_mut() {
+            r.prepared = None;
+        }
         self.unaccepted = false;
         self.outside_states.swap(1, 2);
         std::mem::swap(&mut self.stress, &mut self.trial_stress);
-        if let Some(c) = self.condensation.as_mut() {
-            c.invalidate();
-        }
+        self.remember(accepted);
         Ok(())
     }
 
     fn commit(&mut self) -> Result<(), SolverError> {
+        if self.unaccepted && self.pending.as_ref().zip(self.speculation.as_ref()).is_some_and(|(p, s)| s.matches(p.t, p.dt)) {
+            return self.commit_speculated();
+        }
         if self.unaccepted {
             self.accept()?;
         }
-        self.history.commit()?;
+        self.drop_speculation()?;
+        let core = self.core.get()?;
+        core.history.commit()?;
+        let prepared = core.prepare();
         let [committed, current, _] = &mut self.outside_states;
         committed.clone_from(current);
-        // Commit is not answered: prepare the next step's interface while the partners work.
-        if let Some(c) = self.condensation.as_mut() {
-            c.prepare(&mut self.newmark, &self.supports, self.history.current());
+        if let Some(r) = self.response.as_mut() {
+            r.prepared = prepared;
         }
-        Ok(())
+        // Commit is not answered: the next step goes ahead while the partners work.
+        self.speculate()
     }
 
     fn rollback(&mut self) {
         self.pending = None;
         self.unaccepted = false;
-        self.history.rollback();
+        self.speculation = None;
+        if let Some(r) = self.response.as_mut() {
+            r.prepared = None;
+        }
+        // A failed job reports at the next call that needs the core.
+        if self.take_stress().is_ok() {
+            if let Ok(core) = self.core.get() {
+                core.history.rollback();
+                if let Some(c) = core.condensation.as_mut() {
+                    c.invalidate();
+                }
+            }
+        }
         let [committed, current, _] = &mut self.outside_states;
         current.clone_from(committed);
-        if let Some(c) = self.condensation.as_mut() {
-            c.invalidate();
-        }
     }
 
-    fn checkpoint(&self) -> Result<Vec<u8>, SolverError> {
-        let both = (self.history.checkpoint()?, &self.outside_states[0]);
+    fn checkpoint(&mut self) -> Result<Vec<u8>, SolverError> {
+        let core = self.core.get()?;
+        let both = (core.history.checkpoint()?, &self.outside_states[0]);
         bincode::serde::encode_to_vec(&both, bincode::config::standard()).map_err(|e| SolverError::Model(format!("checkpoint: {e}")))
     }
 
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError> {
         let ((history, outside), _): ((Vec<u8>, State), usize) =
             bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| SolverError::Model(format!("restore: {e}")))?;
-        self.history.restore(&history)?;
+        self.drop_speculation()?;
+        self.core.get()?.history.restore(&history)?;
         self.outside_states[0] = outside;
+        self.accepted_g = None;
+        self.accepted_before = None;
         self.rollback();
         Ok(())
     }
 
     fn records(&mut self) -> tttz_protocol::Records {
-        self.history.records()
+        match self.core.get() {
+            Ok(core) => core.history.records(),
+            Err(e) => {
+                tracing::error!("soil: {e}");
+                tttz_protocol::Records::default()
+            }
+        }
     }
 }
 
@@ -525,20 +640,22 @@ impl Continuum {
 
     /// The soil surface displacement `y` and velocity `yv` at every support point for the
     /// track side `(ut, vt)`: points beyond the mesh on the outside ground, the others from the
-    /// condensed interface (the full state follows on accept) or a full solve.
+    /// condensed interface (the full state follows on commit) or a full solve.
     fn interface_trial(&mut self, t: f64, dt: f64, ut: &[f64], vt: &[f64], y: &mut [f64], yv: &mut [f64]) -> Result<(), SolverError> {
         let g: Vec<f64> = self.supports.iter().zip(&self.mesh_points).map(|(p, &i)| p.k * ut[i] + p.c * vt[i]).collect();
-        let k = *self.newmark.coefficients();
         let [_, current, trial] = &mut self.outside_states;
         for (j, (i, point)) in self.outside.iter().enumerate() {
             let (u, v, a) = point.step(dt, ut[*i], vt[*i], (current.u[j], current.v[j]));
             (trial.u[j], trial.v[j], trial.a[j]) = (u, v, a);
             (y[*i], yv[*i]) = (u, v);
         }
-        if let (Some(cond), true) = (self.condensation.as_mut(), dt != 0.0) {
-            cond.prepare(&mut self.newmark, &self.supports, self.history.current());
+        if let (Some(response), true) = (self.response.as_mut(), dt != 0.0) {
+            if response.prepared.is_none() {
+                // After a rollback or restore: the current state is here, not speculated on.
+                response.prepared = self.core.get()?.prepare();
+            }
             let (mut ym, mut yvm) = (vec![0.0; g.len()], vec![0.0; g.len()]);
-            cond.interface(&k, &g, &mut ym, &mut yvm);
+            response.interface(&self.coefficients, &g, &mut ym, &mut yvm);
             for (j, &i) in self.mesh_points.iter().enumerate() {
                 (y[i], yv[i]) = (ym[j], yvm[j]);
             }
@@ -546,38 +663,56 @@ impl Continuum {
             return Ok(());
         }
         self.pending = None;
-        self.solve_full(t, dt, &g)?;
-        let s = self.history.trial();
+        self.drop_speculation()?;
+        let core = self.core.get()?;
+        core.solve_full(t, dt, &g)?;
+        self.trial_stress.copy_from_slice(&core.trial_stress);
+        let s = core.history.trial();
         for (p, &i) in self.supports.iter().zip(&self.mesh_points) {
             y[i] = vertical(&p.weights, &s.u);
             yv[i] = vertical(&p.weights, &s.v);
         }
+        self.full_trial_g = Some((t, g));
         Ok(())
     }
 
-    /// The whole soil state at `t` under the support forces `g`, into the trial buffer, with
-    /// its stresses and record.
-    fn solve_full(&mut self, t: f64, dt: f64, g: &[f64]) -> Result<(), SolverError> {
-        self.load.iter_mut().for_each(|f| *f = 0.0);
-        for (p, &f) in self.supports.iter().zip(g) {
-            for &(node, w) in &p.weights {
-                self.load[3 * node + 2] += f * w;
-            }
-        }
-        let (current, trial) = self.history.current_and_trial();
-        let r = self.condensation.as_ref().and_then(|c| c.increment_load());
-        self.newmark.advance_with_increment_load(dt, current, r, &self.load, trial).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
-        let s = self.history.trial();
-        for (e, nodes) in self.mesh.elements.iter().enumerate() {
-            let op = &self.stress_operators[e];
-            let mut sigma = [0.0; 6];
-            for (i, si) in sigma.iter_mut().enumerate() {
-                *si = (0..24).map(|c| op[i][c] * s.u[3 * nodes[c / 3] + c % 3]).sum();
-            }
-            self.trial_stress[e] = hex8::deviator_stress(&sigma);
-        }
-        let sample = self.monitors.iter().map(|(_, w)| vertical(w, &s.u)).chain(self.monitors.iter().map(|(_, w)| vertical(w, &s.a))).collect();
-        self.history.set_trial(t, sample);
+    /// Keep the forces of an accepted step for the next prediction.
+    fn remember(&mut self, accepted: Option<(f64, Vec<f64>)>) {
+        let Some((t, g)) = accepted else { return };
+        let dt = self.coefficients.dt;
+        self.accepted_before = self.accepted_g.take().filter(|(tb, _)| (t - tb - dt).abs() <= 1e-9 * dt);
+        self.accepted_g = Some((t, g));
+    }
+
+    /// Start the step after the current state on the worker, from extrapolated forces.
+    fn speculate(&mut self) -> Result<(), SolverError> {
+        let Some((t, g)) = self.accepted_g.as_ref().filter(|_| self.speculative_steps) else { return Ok(()) };
+        let next = Speculation::after(*t, self.coefficients.dt, g, self.accepted_before.as_ref().map(|(_, b)| &b[..]));
+        self.core.lend(next.job())?;
+        self.speculation = Some(next);
+        Ok(())
+    }
+
+    /// Commit the window's trial through the speculation of its step (module
+    /// [`speculation`]): the next step's interface by `G Δg` here, the state's correction,
+    /// stresses and the next speculation on the worker.
+    fn commit_speculated(&mut self) -> Result<(), SolverError> {
+        let (Some(p), Some(sp)) = (self.pending.take(), self.speculation.take()) else { unreachable!("checked by commit") };
+        self.take_stress()?;
+        let predicted = self.core.get()?.prepared_next.take().ok_or_else(|| SolverError::Model("soil: the speculative step left no interface".into()))?;
+        let dg: Vec<f64> = p.g.iter().zip(&sp.g).map(|(a, b)| a - b).collect();
+        let response = self.response.as_mut().expect("speculation needs the condensation");
+        response.prepared = Some(response.corrected(predicted, &dg));
+        self.unaccepted = false;
+        self.outside_states.swap(1, 2);
+        let [committed, current, _] = &mut self.outside_states;
+        committed.clone_from(current);
+        self.remember(Some((p.t, p.g)));
+        let (t, g) = self.accepted_g.as_ref().expect("just remembered");
+        let next = Speculation::after(*t, self.coefficients.dt, g, self.accepted_before.as_ref().map(|(_, b)| &b[..]));
+        self.core.lend(Speculation::commit_job(dg, p.t, &next))?;
+        self.stress_due = true;
+        self.speculation = Some(next);
         Ok(())
     }
 }
@@ -616,13 +751,14 @@ mod tests {
         let mut out = vec![0.0; 2 * np + soil.mesh.elements.len()];
         soil.trial(0.0, 0.0, &input, &mut out).unwrap();
         let applied: f64 = (0..np).map(|i| 4.5e9 * areas[i] * (1e-3 - out[i])).sum();
-        let u = &soil.history.trial().u;
+        let core = soil.core.get().unwrap();
+        let u = &core.history.trial().u;
         let mut ku = vec![0.0; u.len()];
-        tttz_numerics::sparse::mul(&soil.newmark.k, u, &mut ku, false);
+        tttz_numerics::sparse::mul(&core.newmark.k, u, &mut ku, false);
         // K u = f: summing the z rows of K u minus the support springs' own share leaves the
         // boundary reaction; simply check K u = load on every DOF.
-        let err = ku.iter().zip(&soil.load).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        let scale = soil.load.iter().map(|f| f.abs()).fold(0.0, f64::max);
+        let err = ku.iter().zip(&core.load).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let scale = core.load.iter().map(|f| f.abs()).fold(0.0, f64::max);
         assert!(err < 1e-8 * scale, "residual {err} vs {scale}");
         assert!(applied > 0.0 && out[0] > 0.0 && out[0] < 1e-3, "soil surface {} m", out[0]);
         // Deviator stress is largest near the loaded surface.
@@ -678,13 +814,14 @@ mod tests {
             condensed.accept().unwrap();
             direct.commit().unwrap();
             condensed.commit().unwrap();
-            let (a, b) = (direct.current_state(), condensed.current_state());
+            let (a, b) = (direct.current_state().unwrap().clone(), condensed.current_state().unwrap().clone());
             let state_err = a.u.iter().zip(&b.u).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
             let state_scale = a.u.iter().map(|x| x.abs()).fold(0.0, f64::max);
             assert!(state_err <= 1e-10 * state_scale, "state differs by {state_err} (scale {state_scale})");
-            assert_eq!(direct.stress.len(), condensed.stress.len());
-            let stress_err = direct.stress.iter().zip(&condensed.stress).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-            assert!(stress_err <= 1e-9 * direct.stress.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
+            let (sd, sc) = (direct.accepted_stress().unwrap().to_vec(), condensed.accepted_stress().unwrap().to_vec());
+            assert_eq!(sd.len(), sc.len());
+            let stress_err = sd.iter().zip(&sc).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            assert!(stress_err <= 1e-9 * sd.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
         }
         // The interface: Z_E is stored in f32 (condensation.rs), 1.5e-8 here, below the
         // coupling tolerance of 1e-7.
@@ -727,14 +864,98 @@ mod tests {
                 s.accept().unwrap();
                 s.commit().unwrap();
             }
-            let (a, b) = (double.current_state(), single.current_state());
+            let (a, b) = (double.current_state().unwrap().clone(), single.current_state().unwrap().clone());
             u_err = u_err.max(a.u.iter().zip(&b.u).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max));
             u_scale = u_scale.max(a.u.iter().map(|x| x.abs()).fold(0.0, f64::max));
-            s_err = s_err.max(double.stress.iter().zip(&single.stress).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max));
-            s_scale = s_scale.max(double.stress.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
+            let (sd, ss) = (double.accepted_stress().unwrap().to_vec(), single.accepted_stress().unwrap().to_vec());
+            s_err = s_err.max(sd.iter().zip(&ss).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max));
+            s_scale = s_scale.max(sd.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
         }
         println!("single vs double precision steps: displacement {:.2e} of {:.2e}, deviator stress {:.2e} of {:.2e} Pa", u_err, u_scale, s_err, s_scale);
         assert!(u_err <= 1e-5 * u_scale, "displacement differs by {u_err:e} of {u_scale:e}");
         assert!(s_err <= 1e-5 * s_scale, "deviator stress differs by {s_err:e} of {s_scale:e}");
+    }
+
+    /// Speculative steps (the default) give the direct step's results: a static start, then
+    /// windows of three trials each committed without an explicit accept (as the orchestrator
+    /// drives the soil), a checkpoint, two steps, a restore and the two steps again. The
+    /// interface outputs, states, stresses and records agree with the uncondensed soil to the
+    /// f32 rounding of `Z_E` applied to the correction `Z Δg`. The forces here jump by their own
+    /// size from step to step, so the prediction is poor and the correction as large as the
+    /// state: 7e-8 of the state, 2e-7 of the stress (measured; 7e-9 with forces ten times
+    /// smoother). In a passage the forces change by a few per cent per soil step.
+    #[test]
+    fn speculative_steps_equal_the_direct_step() {
+        let points = vec![[3.0, -1.2, 0.0], [-1.0, 0.0, 0.0], [3.3, 0.0, 0.0], [4.1, 1.2, 0.0], [5.0, 0.4, 0.0], [9.0, 0.0, 0.0]];
+        let areas = vec![0.5, 0.3, 0.6, 0.7, 0.4, 0.3];
+        let np = points.len();
+        let make = |condensed: bool, speculative: bool| {
+            let section = format!("interface_condensation = {condensed}\nspeculative_steps = {speculative}\nstep_precision = \"double\"\nmonitors = [4.0]\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
+            let mut st = setup(&section, points.clone(), areas.clone());
+            st.interfaces = "support_stiffness_per_area = 4.5e9\nsupport_damping_per_area = 2.0e6\ntrack_soil_exchange = \"displacement\"\n".into();
+            Continuum::new(&st).unwrap()
+        };
+        let mut soils = [make(false, false), make(true, true)];
+        assert!(soils[1].speculative_steps && !soils[0].speculative_steps);
+        let ne = soils[0].mesh.elements.len();
+        let mut outs = [vec![0.0; 2 * np + ne], vec![0.0; 2 * np + ne]];
+        let input_at = |t: f64, iteration: usize| -> Vec<f64> {
+            (0..2 * np)
+                .map(|i| 1e-4 * (1.0 + ((i as f64 + 1.0) * 0.7 * t * 1e3 + iteration as f64 * 0.3).sin()) * if i >= np { 5.0 } else { 1.0 })
+                .collect()
+        };
+        let (mut worst, mut scale) = ([0.0f64; 2], [0.0f64; 2]);
+        let (mut state_worst, mut stress_worst): (f64, f64) = (0.0, 0.0);
+        let mut window = |soils: &mut [Continuum; 2], step: usize| {
+            let (t, dt) = (step as f64 * 1e-3, if step == 0 { 0.0 } else { 1e-3 });
+            for iteration in 0..3 {
+                let input = input_at(t, iteration);
+                for (soil, out) in soils.iter_mut().zip(outs.iter_mut()) {
+                    soil.trial(t, dt, &input, out).unwrap();
+                }
+                // Displacement and velocity, each against its own scale.
+                for (q, range) in [(0..np), (np..2 * np)].into_iter().enumerate() {
+                    for i in range {
+                        worst[q] = worst[q].max((outs[0][i] - outs[1][i]).abs());
+                        scale[q] = scale[q].max(outs[0][i].abs());
+                    }
+                }
+            }
+            for soil in soils.iter_mut() {
+                soil.commit().unwrap();
+            }
+            let [a, b] = soils;
+            let (sa, sb) = (a.current_state().unwrap().clone(), b.current_state().unwrap().clone());
+            let u_scale = sa.u.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            state_worst = state_worst.max(sa.u.iter().zip(&sb.u).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / u_scale);
+            let (ta, tb) = (a.accepted_stress().unwrap().to_vec(), b.accepted_stress().unwrap().to_vec());
+            let t_scale = ta.iter().fold(0.0, |m: f64, x| m.max(x.abs()));
+            stress_worst = stress_worst.max(ta.iter().zip(&tb).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / t_scale);
+        };
+        for step in 0..=4 {
+            window(&mut soils, step);
+        }
+        let saved: Vec<Vec<u8>> = soils.iter_mut().map(|s| s.checkpoint().unwrap()).collect();
+        for step in 5..=6 {
+            window(&mut soils, step);
+        }
+        for (soil, bytes) in soils.iter_mut().zip(&saved) {
+            soil.restore(bytes).unwrap();
+        }
+        for step in 5..=8 {
+            window(&mut soils, step);
+        }
+        let records: Vec<_> = soils.iter_mut().map(|s| s.records()).collect();
+        assert_eq!(records[0].time, records[1].time);
+        assert_eq!(records[0].time.len(), 9, "the static start and steps 1-8: {:?}", records[0].time);
+        let mut record_worst: f64 = 0.0;
+        for (a, b) in records[0].series.iter().zip(&records[1].series) {
+            let s = a.values.iter().fold(0.0, |m: f64, x| m.max(x.abs()));
+            record_worst = record_worst.max(a.values.iter().zip(&b.values).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / s);
+        }
+        let (du, dv) = (worst[0] / scale[0], worst[1] / scale[1]);
+        println!("speculative vs direct soil (relative): interface displacement {du:.2e}, velocity {dv:.2e}; state {state_worst:.2e}, stress {stress_worst:.2e}, records {record_worst:.2e}");
+        assert!(du <= 5e-7 && dv <= 5e-7, "interface outputs differ by {du:e} (displacement), {dv:e} (velocity)");
+        assert!(state_worst <= 5e-7 && stress_worst <= 5e-7 && record_worst <= 5e-7, "state {state_worst:e}, stress {stress_worst:e}, records {record_worst:e}");
     }
 }

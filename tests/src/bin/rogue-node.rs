@@ -43,7 +43,7 @@ impl Solver for Rogue {
     fn rollback(&mut self) {
         self.inner.rollback()
     }
-    fn checkpoint(&self) -> Result<Vec<u8>, SolverError> {
+    fn checkpoint(&mut self) -> Result<Vec<u8>, SolverError> {
         self.inner.checkpoint()
     }
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError> {

@@ -229,6 +229,26 @@ impl SimplicialPattern {
     }
 }
 
+/// A factor's numeric values, kept between runs of the same matrix (a study's passages).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub enum FactorValues {
+    Double(Vec<f64>),
+    Single(Vec<f32>),
+}
+
+impl FactorValues {
+    pub fn len(&self) -> usize {
+        match self {
+            FactorValues::Double(v) => v.len(),
+            FactorValues::Single(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 struct SinglePrecision {
     values: Vec<f32>,
     b: Vec<f32>,
@@ -243,6 +263,25 @@ impl Cholesky {
     /// Factorise with a given fill-reducing ordering (`order[new] = old`), or approximate
     /// minimum degree.
     pub fn with_ordering(a: &Csc, what: &'static str, order: Option<&[usize]>) -> Result<Self, SparseError> {
+        Self::build(a, what, order, None)
+    }
+
+    /// The factor of `a` from values kept from an earlier factorisation of the same matrix
+    /// with the same ordering ([`Cholesky::values`]): only the symbolic analysis runs.
+    pub fn from_values(a: &Csc, what: &'static str, order: Option<&[usize]>, values: FactorValues) -> Result<Self, SparseError> {
+        Self::build(a, what, order, Some(values))
+    }
+
+    /// The numeric factor: in f32 when the solves run in single precision (all they need),
+    /// else in f64.
+    pub fn values(&self) -> FactorValues {
+        match &self.single {
+            Some(s) => FactorValues::Single(s.values.clone()),
+            None => FactorValues::Double(self.values.clone()),
+        }
+    }
+
+    fn build(a: &Csc, what: &'static str, order: Option<&[usize]>, kept: Option<FactorValues>) -> Result<Self, SparseError> {
         // Factorisation runs once, in a node's setup while its partners wait: all cores. The
         // per-step solves stay sequential (the nodes share the machine).
         let par = Par::rayon(0);
@@ -267,19 +306,33 @@ impl Cholesky {
                 return Err(SparseError::TooLarge { what, needed: bytes, available });
             }
         }
-        let mut values = vec![0.0; symbolic.len_val()];
         let mut mem = MemBuffer::new(
             symbolic
                 .factorize_numeric_llt_scratch::<f64>(par, Default::default())
                 .or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq)),
         );
-        symbolic
-            .factorize_numeric_llt(&mut values, a.as_ref(), Side::Lower, Default::default(), par, MemStack::new(&mut mem), Default::default())
-            .map_err(|e| match e {
-                faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => {
-                    SparseError::NotPositiveDefinite { what, index }
+        let (values, single) = match kept {
+            Some(kept) => {
+                if kept.len() != symbolic.len_val() {
+                    return Err(SparseError::Factorisation(format!("the kept {what} factor has {} values, the matrix's needs {}", kept.len(), symbolic.len_val())));
                 }
-            })?;
+                match kept {
+                    FactorValues::Double(v) => (v, None),
+                    FactorValues::Single(v) => (Vec::new(), Some(v)),
+                }
+            }
+            None => {
+                let mut values = vec![0.0; symbolic.len_val()];
+                symbolic
+                    .factorize_numeric_llt(&mut values, a.as_ref(), Side::Lower, Default::default(), par, MemStack::new(&mut mem), Default::default())
+                    .map_err(|e| match e {
+                        faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => {
+                            SparseError::NotPositiveDefinite { what, index }
+                        }
+                    })?;
+                (values, None)
+            }
+        };
         let simplicial = match symbolic.raw() {
             faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Simplicial(f) if f.nrows() > u32::MAX as usize => None,
             faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Simplicial(f) => Some(SimplicialPattern {
@@ -290,7 +343,15 @@ impl Cholesky {
             }),
             faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Supernodal(_) => None,
         };
-        Ok(Cholesky { symbolic, values, mem, single: None, simplicial })
+        let mut factor = Cholesky { symbolic, values, mem, single: None, simplicial };
+        if let Some(single) = single {
+            factor.single = Some(factor.single_precision(single));
+        }
+        Ok(factor)
+    }
+
+    fn single_precision(&self, values: Vec<f32>) -> SinglePrecision {
+        SinglePrecision { values, b: vec![0.0; self.symbolic.nrows()], mem: MemBuffer::new(self.symbolic.solve_in_place_scratch::<f32>(1, Par::Seq)) }
     }
 
     /// Solve with the factor rounded to f32 (factorised in f64 all the same). A large factor's
@@ -298,11 +359,11 @@ impl Cholesky {
     /// relative error of about cond(A) x 6e-8 (the soil's effective stiffness: measured in
     /// `soil-node`'s tests). Setup-time block solves stay in f64.
     pub fn set_single_precision(&mut self, on: bool) {
-        self.single = on.then(|| SinglePrecision {
-            values: self.values.iter().map(|&v| v as f32).collect(),
-            b: vec![0.0; self.symbolic.nrows()],
-            mem: MemBuffer::new(self.symbolic.solve_in_place_scratch::<f32>(1, Par::Seq)),
-        });
+        if self.values.is_empty() {
+            // Only the f32 factor was kept: it stays.
+            return;
+        }
+        self.single = on.then(|| self.single_precision(self.values.iter().map(|&v| v as f32).collect()));
     }
 
     /// Overwrite `b` with `A⁻¹ b`.
@@ -338,6 +399,7 @@ impl Cholesky {
     /// work).
     pub fn solve_columns_in_place(&mut self, b: &mut [f64], cols: usize) {
         let n = self.symbolic.nrows();
+        assert!(!self.values.is_empty(), "block solves need the f64 factor");
         assert_eq!(b.len(), n * cols, "an n x cols block");
         let par = Par::rayon(0);
         let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(cols, par));
@@ -348,7 +410,7 @@ impl Cholesky {
 
     /// Nonzeros of the factor (memory: 8 bytes each, plus 4 in single precision).
     pub fn factor_nonzeros(&self) -> usize {
-        self.values.len()
+        self.symbolic.len_val()
     }
 }
 
@@ -366,7 +428,6 @@ impl State {
     }
 }
 
-/// `M a + C v + K u = f` with sparse matrices and a fixed step.
 /// A symmetric sparse matrix with u32 row indices, for products bound by memory traffic
 /// (12 instead of 16 bytes an entry).
 pub struct Symmetric32 {
@@ -404,6 +465,7 @@ struct RayleighDamping {
     k: Symmetric32,
 }
 
+/// `M a + C v + K u = f` with sparse matrices and a fixed step.
 pub struct SparseNewmark {
     pub m: Csc,
     pub c: Csc,
@@ -429,14 +491,49 @@ impl SparseNewmark {
     /// With a fill-reducing ordering for both factors (`order[new] = old`; see
     /// [`crate::ordering`]), or approximate minimum degree.
     pub fn with_ordering(m: &Triplets, c: &Triplets, k: &Triplets, parameters: NewmarkParameters, dt: f64, ordering: Option<Vec<usize>>) -> Result<Self, SparseError> {
+        Self::with_kept_factors(m, c, k, parameters, dt, ordering, None)
+    }
+
+    /// [`SparseNewmark::with_ordering`] with the factors' values kept from an earlier setup of
+    /// the same system ([`SparseNewmark::factor_values`]): the effective stiffness, and the
+    /// static stiffness if it was factorised.
+    pub fn with_kept_factors(
+        m: &Triplets,
+        c: &Triplets,
+        k: &Triplets,
+        parameters: NewmarkParameters,
+        dt: f64,
+        ordering: Option<Vec<usize>>,
+        kept: Option<(FactorValues, Option<FactorValues>)>,
+    ) -> Result<Self, SparseError> {
         let coefficients = NewmarkCoefficients::new(parameters, dt);
         let mut eff = k.clone();
         eff.extend_scaled(m, coefficients.c0);
         eff.extend_scaled(c, coefficients.c1);
         let k_eff_matrix = eff.build()?;
-        let k_eff = Cholesky::with_ordering(&k_eff_matrix, "effective stiffness", ordering.as_deref())?;
-        let n = k.n;
-        Ok(SparseNewmark { m: m.build()?, c: c.build()?, k: k.build()?, rayleigh: None, coefficients, k_eff, k_eff_matrix, k_static: None, ordering, rhs: vec![0.0; n], tmp: vec![0.0; n] })
+        let k = k.build()?;
+        let (k_eff, k_static) = match kept {
+            Some((eff_values, static_values)) => (
+                Cholesky::from_values(&k_eff_matrix, "effective stiffness", ordering.as_deref(), eff_values)?,
+                static_values.map(|v| Cholesky::from_values(&k, "static stiffness", ordering.as_deref(), v)).transpose()?,
+            ),
+            None => (Cholesky::with_ordering(&k_eff_matrix, "effective stiffness", ordering.as_deref())?, None),
+        };
+        let n = k.ncols();
+        Ok(SparseNewmark { m: m.build()?, c: c.build()?, k, rayleigh: None, coefficients, k_eff, k_eff_matrix, k_static, ordering, rhs: vec![0.0; n], tmp: vec![0.0; n] })
+    }
+
+    /// The factors' values, to keep for a later setup of the same system.
+    pub fn factor_values(&self) -> (FactorValues, Option<FactorValues>) {
+        (self.k_eff.values(), self.k_static.as_ref().map(|f| f.values()))
+    }
+
+    /// Factorise the static stiffness now rather than at the first static solve.
+    pub fn factorise_static(&mut self) -> Result<(), SparseError> {
+        if self.k_static.is_none() {
+            self.k_static = Some(Cholesky::with_ordering(&self.k, "static stiffness", self.ordering.as_deref())?);
+        }
+        Ok(())
     }
 
     pub fn dofs(&self) -> usize {
@@ -468,9 +565,7 @@ impl SparseNewmark {
     /// The static equilibrium under `f` (`K u = f`, at rest), into `s`: the state a static
     /// start commits.
     pub fn static_solve(&mut self, f: &[f64], s: &mut State) -> Result<(), SparseError> {
-        if self.k_static.is_none() {
-            self.k_static = Some(Cholesky::with_ordering(&self.k, "static stiffness", self.ordering.as_deref())?);
-        }
+        self.factorise_static()?;
         s.u.copy_from_slice(f);
         self.k_static.as_mut().expect("just built").solve_in_place(&mut s.u);
         s.v.iter_mut().for_each(|v| *v = 0.0);

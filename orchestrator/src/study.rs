@@ -254,7 +254,13 @@ fn rigid_across(points: &[[f64; 3]], s: &mut [f64]) {
 }
 
 /// The passage scenario of a jump step: the base with the track as the study left it.
-fn passage_scenario(base: &Scenario, irregularity: Option<&Path>, voids: &[usize]) -> Result<Scenario, RunError> {
+/// The study's folder for the 3D soil's kept setup (`[soil] setup_cache`).
+const SOIL_SETUP: &str = "state/soil-setup";
+
+/// One passage of the study: the base scenario with the rail irregularity and voids the last
+/// jump step left, and the 3D soil's setup kept in `soil_setup` (computed once per set of
+/// voids, not once per passage), unless the scenario names a folder itself.
+fn passage_scenario(base: &Scenario, irregularity: Option<&Path>, voids: &[usize], soil_setup: &Path) -> Result<Scenario, RunError> {
     let mut sc = base.clone();
     let edit = |section: &str, f: &mut dyn FnMut(&mut toml::Table)| -> String {
         let mut t: toml::Table = toml::from_str(section).unwrap_or_default();
@@ -268,6 +274,12 @@ fn passage_scenario(base: &Scenario, irregularity: Option<&Path>, voids: &[usize
                 t.insert("settlement_irregularity".into(), toml::Value::String(p.clone()));
             });
         }
+    }
+    if let Some(soil) = sc.node_mut(Role::Soil).filter(|n| n.model == "continuum") {
+        let dir = soil_setup.display().to_string();
+        soil.section = edit(&soil.section, &mut |t| {
+            t.entry("setup_cache").or_insert_with(|| toml::Value::String(dir.clone()));
+        });
     }
     let track = sc.node_mut(Role::Track).ok_or_else(|| RunError::Wiring("the study needs a track node".into()))?;
     if !voids.is_empty() {
@@ -376,7 +388,7 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
                 b.set_message(format!("jump step {k}: passage, N_p = {}", state.total_cycles));
             }
             let irregularity = state.irregularity.as_ref().map(|p| dir.join(p));
-            let sc = passage_scenario(scenario, irregularity.as_deref(), &state.voids)?;
+            let sc = passage_scenario(scenario, irregularity.as_deref(), &state.voids, &dir.join(SOIL_SETUP))?;
             let mut hook = StudyHook {
                 restore: match &state.settlement_checkpoint {
                     Some(p) => Some(std::fs::read(dir.join(p)).map_err(|e| RunError::io(dir.join(p), e))?),
@@ -442,6 +454,10 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
     }
     match result {
         Ok(status) => {
+            if status == "completed" {
+                // Only a resumed study would read the kept soil setup again (0.5 GB).
+                let _ = std::fs::remove_dir_all(dir.join(SOIL_SETUP));
+            }
             let summary = write_summary(&state, status, None, &node_totals).map_err(fail)?;
             crate::report::report(&dir).map_err(fail)?;
             Ok(StudyOutcome { dir: dir.clone(), summary })
@@ -622,10 +638,12 @@ mod tests {
     #[test]
     fn passage_scenario_carries_voids_and_irregularity() {
         let base = Scenario::parse(crate::scenario::built_in("quick").expect("quick scenario"), PathBuf::from(".")).unwrap();
-        let sc = passage_scenario(&base, Some(Path::new("/tmp/x.csv")), &[3, 7]).unwrap();
+        let sc = passage_scenario(&base, Some(Path::new("/tmp/x.csv")), &[3, 7], Path::new("/tmp/soil-setup")).unwrap();
         let track: toml::Table = toml::from_str(&sc.node(Role::Track).unwrap().section).unwrap();
         assert_eq!(track["support"]["voids"].as_array().unwrap().len(), 2);
         let v: toml::Table = toml::from_str(&sc.node(Role::Vehicle).unwrap().section).unwrap();
         assert_eq!(v["settlement_irregularity"].as_str(), Some("/tmp/x.csv"));
+        let soil: toml::Table = toml::from_str(&sc.node(Role::Soil).unwrap().section).unwrap();
+        assert_eq!(soil["setup_cache"].as_str(), Some("/tmp/soil-setup"));
     }
 }

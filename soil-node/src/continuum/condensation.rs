@@ -32,6 +32,19 @@ use super::SupportCoupling;
 /// Support points per blocked solve (bounds the scratch memory).
 const BLOCK: usize = 64;
 
+/// What a condensation is made of, kept between the passages of a study
+/// ([`super::setup_cache`]).
+#[derive(serde::Serialize, serde::Deserialize)]
+pub struct CondensationParts {
+    n: usize,
+    w: Vec<Vec<(usize, f64)>>,
+    z: Vec<f32>,
+    s: Vec<f64>,
+    g: Vec<f64>,
+    dv_du: f64,
+    da_du: f64,
+}
+
 /// The heavy part, with the soil's state: `Z_E` and the increment load.
 pub struct Condensation {
     n: usize,
@@ -171,6 +184,24 @@ impl Condensation {
             Condensation { n, m, w, z, zr: vec![0.0; ne], r: vec![0.0; n], valid: false },
             InterfaceResponse { m, s, g, dv_du, da_du, prepared: None },
         )
+    }
+
+    /// Its parts, to keep.
+    pub fn parts(&self, response: &InterfaceResponse) -> CondensationParts {
+        CondensationParts { n: self.n, w: self.w.clone(), z: self.z.clone(), s: response.s.clone(), g: response.g.clone(), dv_du: response.dv_du, da_du: response.da_du }
+    }
+
+    /// The condensation from kept parts, if they fit `n` DOFs and these support points.
+    pub fn from_parts(p: CondensationParts, n: usize, supports: &[SupportCoupling]) -> Option<(Self, InterfaceResponse)> {
+        let m = supports.len();
+        let ne = Self::interface_nodes(supports).len();
+        if p.n != n || p.w.len() != m || p.z.len() != n * ne || p.s.len() != m * m || p.g.len() != m * m {
+            return None;
+        }
+        Some((
+            Condensation { n, m, w: p.w, z: p.z, zr: vec![0.0; ne], r: vec![0.0; n], valid: false },
+            InterfaceResponse { m, s: p.s, g: p.g, dv_du: p.dv_du, da_du: p.da_du, prepared: None },
+        ))
     }
 
     /// The increment load of the current state, when computed.

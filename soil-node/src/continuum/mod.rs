@@ -15,6 +15,7 @@
 pub mod condensation;
 mod core;
 pub mod mesh;
+pub mod setup_cache;
 pub mod speculation;
 mod worker;
 
@@ -134,6 +135,10 @@ pub struct ContinuumSection {
     /// [`speculation`]; needs `interface_condensation`). The results are the same to round-off;
     /// `false` steps on the main thread after the window has converged.
     pub speculative_steps: bool,
+    /// A folder where the setup (factors, condensation) is kept for the next run of the same
+    /// soil with the same support points ([`setup_cache`]; a study sets it). None: computed
+    /// every run.
+    pub setup_cache: Option<std::path::PathBuf>,
 }
 
 /// A Kelvin-Voigt ground per area (`[soil.outside]`), default the Winkler node's subgrade:
@@ -179,6 +184,7 @@ impl Default for ContinuumSection {
             interface_condensation: true,
             step_precision: Precision::Single,
             speculative_steps: true,
+            setup_cache: None,
         }
     }
 }
@@ -346,19 +352,52 @@ impl Continuum {
             Ordering::MinimumDegree => None,
         };
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil assembled");
-        let mut newmark = SparseNewmark::with_ordering(&m, &c, &k, s.newmark, setup.dt, ordering).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
-        newmark.set_rayleigh_damping(s.rayleigh_alpha, s.rayleigh_beta, &c_rest).map_err(|e| SolverError::Model(format!("soil: {e}")))?;
-        let (condensation, response) = if s.interface_condensation && setup.dt > 0.0 {
+        let key = setup_cache::key(setup);
+        let kept = s.setup_cache.as_deref().and_then(|dir| setup_cache::load(dir, key));
+        let condense = s.interface_condensation && setup.dt > 0.0;
+        if condense {
             let bytes = Condensation::memory(n, &supports);
             if bytes > 8 << 30 {
                 return Err(SolverError::config("soil.interface_condensation", format!("would take {:.1} GB for {n} DOFs and {} support points; set it false", bytes as f64 / 1e9, supports.len())));
             }
-            tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil factorised");
-            let (c, r) = Condensation::new(&mut newmark, &supports);
-            (Some(c), Some(r))
-        } else {
-            (None, None)
+        }
+        let soil_error = |e| SolverError::Model(format!("soil: {e}"));
+        let (mut newmark, condensation, response) = match kept {
+            Some(kept) => {
+                let newmark = SparseNewmark::with_kept_factors(&m, &c, &k, s.newmark, setup.dt, ordering, Some((kept.k_eff, kept.k_static))).map_err(soil_error)?;
+                let (condensation, response) = match kept.condensation.filter(|_| condense).and_then(|p| Condensation::from_parts(p, n, &supports)) {
+                    Some((c, r)) => (Some(c), Some(r)),
+                    None => (None, None),
+                };
+                tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil setup read from the cache");
+                (newmark, condensation, response)
+            }
+            None => {
+                let mut newmark = SparseNewmark::with_ordering(&m, &c, &k, s.newmark, setup.dt, ordering).map_err(soil_error)?;
+                tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil factorised");
+                let (condensation, response) = if condense {
+                    let (c, r) = Condensation::new(&mut newmark, &supports);
+                    (Some(c), Some(r))
+                } else {
+                    (None, None)
+                };
+                if let Some(dir) = &s.setup_cache {
+                    // The study's passages all start from a static equilibrium: factorise it
+                    // now, to keep it.
+                    newmark.factorise_static().map_err(soil_error)?;
+                    newmark.set_single_precision_steps(s.step_precision == Precision::Single);
+                    let (k_eff, k_static) = newmark.factor_values();
+                    let parts = condensation.as_ref().zip(response.as_ref()).map(|(c, r)| c.parts(r));
+                    let kept = setup_cache::KeptSetup { format: setup_cache::FORMAT, key, k_eff, k_static, condensation: parts };
+                    if let Err(e) = setup_cache::store(dir, &kept) {
+                        tracing::warn!("soil: could not keep the setup in {}: {e}", dir.display());
+                    }
+                    tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil setup kept");
+                }
+                (newmark, condensation, response)
+            }
         };
+        newmark.set_rayleigh_damping(s.rayleigh_alpha, s.rayleigh_beta, &c_rest).map_err(soil_error)?;
         newmark.set_single_precision_steps(s.step_precision == Precision::Single);
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil set up");
         // Surface displacement, then acceleration, under the track centre at each monitor.
@@ -957,5 +996,43 @@ mod tests {
         println!("speculative vs direct soil (relative): interface displacement {du:.2e}, velocity {dv:.2e}; state {state_worst:.2e}, stress {stress_worst:.2e}, records {record_worst:.2e}");
         assert!(du <= 5e-7 && dv <= 5e-7, "interface outputs differ by {du:e} (displacement), {dv:e} (velocity)");
         assert!(state_worst <= 5e-7 && stress_worst <= 5e-7 && record_worst <= 5e-7, "state {state_worst:e}, stress {stress_worst:e}, records {record_worst:e}");
+    }
+
+    /// A soil set up from the kept setup of an earlier run gives that run's results to the
+    /// bit, and another set of support areas (voids) is set up anew and replaces the file.
+    #[test]
+    fn kept_setup_gives_the_same_soil() {
+        let dir = std::env::temp_dir().join(format!("tttz-soil-setup-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let points = vec![[3.0, -1.2, 0.0], [3.3, 0.0, 0.0], [4.1, 1.2, 0.0], [5.0, 0.4, 0.0]];
+        let np = points.len();
+        let make = |areas: Vec<f64>| {
+            let section = format!("setup_cache = {:?}\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n", dir.display().to_string());
+            Continuum::new(&setup(&section, points.clone(), areas)).unwrap()
+        };
+        let files = || std::fs::read_dir(&dir).map(|d| d.flatten().map(|e| e.file_name().into_string().unwrap()).collect::<Vec<_>>()).unwrap_or_default();
+        let run = |soil: &mut Continuum| -> Vec<f64> {
+            let ne = soil.mesh.elements.len();
+            let mut all = Vec::new();
+            for step in 0..4 {
+                let input: Vec<f64> = (0..2 * np).map(|i| if i < np { 1e-3 * (1.0 + 0.1 * (step * np + i) as f64) } else { 0.0 }).collect();
+                let mut out = vec![0.0; 2 * np + ne];
+                soil.trial(step as f64 * 1e-3, if step == 0 { 0.0 } else { 1e-3 }, &input, &mut out).unwrap();
+                soil.commit().unwrap();
+                all.extend(out);
+            }
+            all.extend(&soil.current_state().unwrap().u);
+            all
+        };
+        let first = run(&mut make(vec![0.5; np]));
+        let kept = files();
+        assert_eq!(kept.len(), 1, "one kept setup: {kept:?}");
+        let second = run(&mut make(vec![0.5; np]));
+        assert!(first == second, "the soil from the kept setup differs");
+        assert_eq!(files(), kept, "the same setup is read, not written again");
+        let _ = run(&mut make(vec![0.5, 0.0, 0.5, 0.5]));
+        let now = files();
+        assert!(now.len() == 1 && now != kept, "a void makes another setup, which replaces the last: {now:?}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -32,6 +32,11 @@ use crate::subsystem::Subsystem;
 use crate::supervisor::INTERRUPTED;
 use crate::wiring::{shared_ports, weights, Plan};
 
+/// How much a track-soil pass shrinks the residual, about (IQN-ILS on the default case:
+/// 0.05-0.07 per pass, measured with `TTTZ_LOG=orchestrator=debug`): the contact's forcing
+/// term assumes this.
+const CONTRACTION: f64 = 0.05;
+
 /// The nodes one run couples. Vehicle, soil and settlement are optional.
 pub struct Graph<'a> {
     pub vehicle: Option<&'a mut dyn Subsystem>,
@@ -223,6 +228,7 @@ impl<'s> Master<'s> {
         let mut soil_in = vec![0.0; g.soil.as_ref().map_or(0, |s| s.info().input_len())];
         let mut soil_out = vec![0.0; g.soil.as_ref().map_or(0, |s| s.info().output_len())];
         let mut settlement_in = vec![0.0; g.settlement.as_ref().map_or(0, |s| s.info().input_len())];
+        let mut first_residual = 1.0;
 
         // Window -1 is the static start (every node at rest under the loads of t = 0), then
         // the regular windows.
@@ -248,8 +254,19 @@ impl<'s> Master<'s> {
             let (mut iterations, mut converged) = (0, g.soil.is_none());
             let mut residual = Residual { norm: 0.0, reference: 0.0 };
             let (mut c_sum, mut c_max, mut c_solves) = (0, 0, 0);
+            // The residual this pass is expected to leave, for the contact's forcing term: the
+            // last pass's times the usual contraction (the first pass: the last window's first).
+            let tight = contact.convergence.relative;
+            let mut expected = first_residual;
+            let mut loose;
             loop {
                 iterations += 1;
+                contact.convergence.relative = if is_static || ts.settings.contact_forcing == 0.0 || g.soil.is_none() {
+                    tight
+                } else {
+                    tight.max(ts.settings.contact_forcing * expected)
+                };
+                loose = contact.convergence.relative > tight;
                 if iterations > 1 {
                     if let Some(v) = g.vehicle.as_deref_mut() {
                         clock.time(Role::Vehicle, || v.rollback(step0, t0))?;
@@ -295,8 +312,17 @@ impl<'s> Master<'s> {
                 soil_out.copy_from_slice(out);
                 plans.soil_to_x.apply(&soil_out, &mut x_tilde);
                 residual = ts.convergence.residual(&x, &x_tilde);
-                tracing::debug!(window = wi, iterations, relative = residual.relative(), "track-soil residual");
+                tracing::debug!(window = wi, iterations, relative = residual.relative(), loose, "track-soil residual");
+                if iterations == 1 && !is_static {
+                    first_residual = residual.relative();
+                }
+                expected = residual.relative() * CONTRACTION;
                 if ts.convergence.is_converged(residual) {
+                    if loose {
+                        // Run this interface state again with the contact at its tolerance.
+                        expected = 0.0;
+                        continue;
+                    }
                     converged = true;
                     break;
                 }
@@ -316,6 +342,7 @@ impl<'s> Master<'s> {
                 ts.advance(&mut x, &x_tilde);
             }
             ts.accelerator.end();
+            contact.convergence.relative = tight;
             stats.track_soil.record(iterations, converged);
             // The force one sub-step before the window's end, for the next extrapolation.
             f_before.copy_from_slice(if n_sub >= 2 { &f_pass[n_sub - 2] } else { &f_window_start });

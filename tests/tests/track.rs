@@ -265,3 +265,32 @@ fn issue3_robin_and_displacement_exchanges_give_the_same_physics() {
         }
     }
 }
+
+/// Inexact contact in the early track-soil passes (`contact_forcing`, the default) gives the
+/// solution of tight contact in every pass: the committed pass always has the contact at its
+/// own tolerance, so wheel forces and rail deflection agree to the coupling tolerances; the
+/// contact needs fewer iterations.
+#[test]
+fn issue3_inexact_contact_in_early_passes_gives_the_tight_solution() {
+    let s = Scratch::new("forcing");
+    let base = train_at_point_a_on_winkler(0.024).replace("n_tm = 2 ", "n_tm = 6 ");
+    let mut runs = Vec::new();
+    for forcing in ["0.0", "1.0e-2"] {
+        let text = base.replace("[coupling.track_soil]\n", &format!("[coupling.track_soil]\ncontact_forcing = {forcing}\n"));
+        let out = s.dir.join(format!("forcing-{forcing}"));
+        let f = run(&s.write(&format!("forcing-{forcing}.toml"), &text), &out);
+        assert_eq!(f.code, Some(0), "contact_forcing = {forcing}: {}", f.stderr);
+        let (_, vehicle) = read_records(&out, "vehicle");
+        let (_, track) = read_records(&out, "track");
+        let summary = read_summary(&out);
+        let its = (summary["track_soil"]["mean_iterations"].as_f64().unwrap(), summary["contact"]["mean_iterations"].as_f64().unwrap());
+        runs.push((vehicle, track, its));
+    }
+    let peak = |c: &[Vec<f64>]| c.iter().flat_map(|x| x.iter()).fold(0.0f64, |m, x| m.max(x.abs()));
+    let ((v0, t0, its0), (v1, t1, its1)) = (&runs[0], &runs[1]);
+    let force_diff = v0[WHEEL_FORCES].iter().zip(&v1[WHEEL_FORCES]).flat_map(|(a, b)| a.iter().zip(b)).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / peak(&v0[WHEEL_FORCES]);
+    let rail_diff = t0[0].iter().zip(&t1[0]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / peak(&t0[..1]);
+    println!("tight contact: {its0:?} (track-soil, contact iterations); inexact early passes: {its1:?}; wheel forces differ by {force_diff:.2e}, rail deflection at A by {rail_diff:.2e} (relative)");
+    assert!(force_diff < 1e-5 && rail_diff < 1e-5, "wheel forces differ by {force_diff:e}, rail deflection by {rail_diff:e}");
+    assert!(its1.1 < its0.1, "the inexact passes need fewer contact iterations: {its1:?} against {its0:?}");
+}

@@ -70,6 +70,12 @@ pub struct CouplingSettings {
     /// its norm is dropped as (nearly) linearly dependent (the least squares are solved through
     /// the Gram matrix, so fractions below ~1e-7 are lost in rounding).
     pub filter: f64,
+    /// Track-soil only: while its residual is large, the wheel-rail contact of a pass iterates
+    /// only to this fraction of the residual the pass is expected to leave (a forcing term of
+    /// an inexact inner solve, Eisenstat and Walker 1996), never below its own tolerance. The
+    /// pass that converges the track-soil interface always has the contact converged to its
+    /// own tolerance (a loose pass that converges is run again tightly). 0: every pass tight.
+    pub contact_forcing: f64,
 }
 
 impl Default for CouplingSettings {
@@ -83,6 +89,7 @@ impl Default for CouplingSettings {
             relaxation: 1.0,
             reuse: 8,
             filter: 1e-6,
+            contact_forcing: 1e-2,
         }
     }
 }
@@ -92,7 +99,7 @@ impl CouplingSettings {
     /// track case it needs 4.5 track solves per step where IQN-ILS needs 15 and Gauss-Seidel 6.8:
     /// the nonlinear contact makes reused secants stale).
     pub fn contact_default() -> Self {
-        CouplingSettings { scheme: Scheme::Aitken, absolute_tolerance: 1e-6, ..Default::default() }
+        CouplingSettings { scheme: Scheme::Aitken, absolute_tolerance: 1e-6, contact_forcing: 0.0, ..Default::default() }
     }
 
     pub fn validate(&self, field: &str) -> Result<(), (String, String)> {
@@ -114,6 +121,9 @@ impl CouplingSettings {
         }
         if !(self.filter >= 0.0 && self.filter < 1.0) {
             return bad("filter", "must be in [0, 1)");
+        }
+        if !(self.contact_forcing >= 0.0 && self.contact_forcing < 1.0) {
+            return bad("contact_forcing", "must be in [0, 1)");
         }
         Ok(())
     }

@@ -118,6 +118,36 @@ fn available_memory() -> Option<usize> {
     Some(kb * 1024)
 }
 
+/// `Σ s_i A_i` of square matrices of one size, column by column (a merge of the sorted
+/// columns: O(nnz), where assembling the sum from triplets sorts them).
+pub fn linear_combination(terms: &[(&Csc, f64)]) -> Csc {
+    let n = terms[0].0.ncols();
+    let mut col_ptr = Vec::with_capacity(n + 1);
+    let (mut row_idx, mut values) = (Vec::new(), Vec::new());
+    col_ptr.push(0);
+    let mut column: Vec<(usize, f64)> = Vec::new();
+    for j in 0..n {
+        column.clear();
+        for (a, scale) in terms {
+            let sym = a.symbolic();
+            let (start, end) = (sym.col_ptr()[j], sym.col_ptr()[j + 1]);
+            column.extend(sym.row_idx()[start..end].iter().zip(&a.val()[start..end]).map(|(&i, &v)| (i, scale * v)));
+        }
+        column.sort_unstable_by_key(|e| e.0);
+        for &(i, v) in &column {
+            if row_idx.len() > col_ptr[j] && *row_idx.last().expect("non-empty") == i {
+                *values.last_mut().expect("non-empty") += v;
+            } else {
+                row_idx.push(i);
+                values.push(v);
+            }
+        }
+        col_ptr.push(row_idx.len());
+    }
+    let symbolic = faer::sparse::SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+    SparseColMat::new(symbolic, values)
+}
+
 /// `y = A x` (overwrite) or `y += A x`.
 pub fn mul(a: &Csc, x: &[f64], y: &mut [f64], accumulate: bool) {
     let accum = if accumulate { Accum::Add } else { Accum::Replace };
@@ -229,6 +259,14 @@ impl SimplicialPattern {
     }
 }
 
+/// What a [`SparseNewmark`]'s setup can keep for a later setup of the same system: the
+/// factors' values and orderings (effective stiffness; static stiffness if factorised).
+pub struct KeptFactors {
+    pub k_eff: FactorValues,
+    pub k_eff_order: Option<Vec<usize>>,
+    pub k_static: Option<(FactorValues, Option<Vec<usize>>)>,
+}
+
 /// A factor's numeric values, kept between runs of the same matrix (a study's passages).
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub enum FactorValues {
@@ -279,6 +317,12 @@ impl Cholesky {
             Some(s) => FactorValues::Single(s.values.clone()),
             None => FactorValues::Double(self.values.clone()),
         }
+    }
+
+    /// The fill-reducing ordering the factor used (`order[new] = old`), to pass back with kept
+    /// values (skips the minimum-degree analysis).
+    pub fn ordering(&self) -> Option<Vec<usize>> {
+        self.symbolic.perm().map(|p| p.arrays().0.to_vec())
     }
 
     fn build(a: &Csc, what: &'static str, order: Option<&[usize]>, kept: Option<FactorValues>) -> Result<Self, SparseError> {
@@ -504,28 +548,29 @@ impl SparseNewmark {
         parameters: NewmarkParameters,
         dt: f64,
         ordering: Option<Vec<usize>>,
-        kept: Option<(FactorValues, Option<FactorValues>)>,
+        kept: Option<KeptFactors>,
     ) -> Result<Self, SparseError> {
         let coefficients = NewmarkCoefficients::new(parameters, dt);
-        let mut eff = k.clone();
-        eff.extend_scaled(m, coefficients.c0);
-        eff.extend_scaled(c, coefficients.c1);
-        let k_eff_matrix = eff.build()?;
-        let k = k.build()?;
+        let (m, c, k) = (m.build()?, c.build()?, k.build()?);
+        let k_eff_matrix = linear_combination(&[(&k, 1.0), (&m, coefficients.c0), (&c, coefficients.c1)]);
         let (k_eff, k_static) = match kept {
-            Some((eff_values, static_values)) => (
-                Cholesky::from_values(&k_eff_matrix, "effective stiffness", ordering.as_deref(), eff_values)?,
-                static_values.map(|v| Cholesky::from_values(&k, "static stiffness", ordering.as_deref(), v)).transpose()?,
+            Some(kept) => (
+                Cholesky::from_values(&k_eff_matrix, "effective stiffness", kept.k_eff_order.as_deref().or(ordering.as_deref()), kept.k_eff)?,
+                kept.k_static.map(|(v, order)| Cholesky::from_values(&k, "static stiffness", order.as_deref().or(ordering.as_deref()), v)).transpose()?,
             ),
             None => (Cholesky::with_ordering(&k_eff_matrix, "effective stiffness", ordering.as_deref())?, None),
         };
         let n = k.ncols();
-        Ok(SparseNewmark { m: m.build()?, c: c.build()?, k, rayleigh: None, coefficients, k_eff, k_eff_matrix, k_static, ordering, rhs: vec![0.0; n], tmp: vec![0.0; n] })
+        Ok(SparseNewmark { m, c, k, rayleigh: None, coefficients, k_eff, k_eff_matrix, k_static, ordering, rhs: vec![0.0; n], tmp: vec![0.0; n] })
     }
 
-    /// The factors' values, to keep for a later setup of the same system.
-    pub fn factor_values(&self) -> (FactorValues, Option<FactorValues>) {
-        (self.k_eff.values(), self.k_static.as_ref().map(|f| f.values()))
+    /// The factors' values and orderings, to keep for a later setup of the same system.
+    pub fn kept_factors(&self) -> KeptFactors {
+        KeptFactors {
+            k_eff: self.k_eff.values(),
+            k_eff_order: self.k_eff.ordering(),
+            k_static: self.k_static.as_ref().map(|f| (f.values(), f.ordering())),
+        }
     }
 
     /// Factorise the static stiffness now rather than at the first static solve.

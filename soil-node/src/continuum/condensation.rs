@@ -38,7 +38,9 @@ const BLOCK: usize = 64;
 pub struct CondensationParts {
     n: usize,
     w: Vec<Vec<(usize, f64)>>,
-    z: Vec<f32>,
+    /// Kept apart from the rest in the file (raw), so skipped here.
+    #[serde(skip)]
+    pub z: Vec<f32>,
     s: Vec<f64>,
     g: Vec<f64>,
     dv_du: f64,

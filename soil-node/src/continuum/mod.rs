@@ -354,6 +354,9 @@ impl Continuum {
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil assembled");
         let key = setup_cache::key(setup);
         let kept = s.setup_cache.as_deref().and_then(|dir| setup_cache::load(dir, key));
+        if kept.is_some() {
+            tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil setup cache read");
+        }
         let condense = s.interface_condensation && setup.dt > 0.0;
         if condense {
             let bytes = Condensation::memory(n, &supports);
@@ -364,7 +367,7 @@ impl Continuum {
         let soil_error = |e| SolverError::Model(format!("soil: {e}"));
         let (mut newmark, condensation, response) = match kept {
             Some(kept) => {
-                let newmark = SparseNewmark::with_kept_factors(&m, &c, &k, s.newmark, setup.dt, ordering, Some((kept.k_eff, kept.k_static))).map_err(soil_error)?;
+                let newmark = SparseNewmark::with_kept_factors(&m, &c, &k, s.newmark, setup.dt, ordering, Some(kept.factors)).map_err(soil_error)?;
                 let (condensation, response) = match kept.condensation.filter(|_| condense).and_then(|p| Condensation::from_parts(p, n, &supports)) {
                     Some((c, r)) => (Some(c), Some(r)),
                     None => (None, None),
@@ -386,10 +389,9 @@ impl Continuum {
                     // now, to keep it.
                     newmark.factorise_static().map_err(soil_error)?;
                     newmark.set_single_precision_steps(s.step_precision == Precision::Single);
-                    let (k_eff, k_static) = newmark.factor_values();
                     let parts = condensation.as_ref().zip(response.as_ref()).map(|(c, r)| c.parts(r));
-                    let kept = setup_cache::KeptSetup { format: setup_cache::FORMAT, key, k_eff, k_static, condensation: parts };
-                    if let Err(e) = setup_cache::store(dir, &kept) {
+                    let kept = setup_cache::KeptSetup { key, factors: newmark.kept_factors(), condensation: parts };
+                    if let Err(e) = setup_cache::store(dir, kept) {
                         tracing::warn!("soil: could not keep the setup in {}: {e}", dir.display());
                     }
                     tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil setup kept");

@@ -7,23 +7,36 @@
 //! the last setup's: about 0.5 GB for the default mesh.
 
 use std::hash::{Hash, Hasher};
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
-use tttz_numerics::sparse::FactorValues;
+use tttz_numerics::sparse::{FactorValues, KeptFactors};
 use tttz_protocol::Setup;
 
 use super::condensation::CondensationParts;
 
 /// Bumped when what is kept changes.
-pub const FORMAT: u32 = 1;
+pub const FORMAT: u32 = 2;
 
-#[derive(serde::Serialize, serde::Deserialize)]
+/// What is kept: the factors, and the condensation's parts (its `Z_E` travels apart, raw).
 pub struct KeptSetup {
-    pub format: u32,
     pub key: u64,
-    pub k_eff: FactorValues,
-    pub k_static: Option<FactorValues>,
+    pub factors: KeptFactors,
     pub condensation: Option<CondensationParts>,
+}
+
+/// The file: a bincode header with the small parts and the arrays' lengths, then the large
+/// arrays as raw little-endian numbers (bincode decodes them at about 0.5 GB/s; raw reads are
+/// bound by the page cache).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Header {
+    format: u32,
+    key: u64,
+    k_eff_single: bool,
+    k_eff_len: usize,
+    k_eff_order: Option<Vec<usize>>,
+    k_static: Option<(usize, Option<Vec<usize>>)>,
+    condensation: Option<(CondensationParts, usize)>,
 }
 
 /// What the kept setup depends on: the node's version and its whole setup but the partners'
@@ -42,24 +55,92 @@ fn file(dir: &Path, key: u64) -> PathBuf {
     dir.join(format!("soil-setup-{key:016x}.bin"))
 }
 
+/// Numbers whose every bit pattern is valid and which have no padding: their memory is their
+/// file form on a little-endian machine.
+trait Plain: Copy + Default {}
+impl Plain for f32 {}
+impl Plain for f64 {}
+
+#[cfg(not(target_endian = "little"))]
+compile_error!("the soil setup cache writes numbers in the machine's (little-endian) order");
+
+fn bytes_of<T: Plain>(v: &[T]) -> &[u8] {
+    // SAFETY: `T` is f32 or f64 (no padding, no invalid values); the slice covers exactly the
+    // vector's initialised elements.
+    unsafe { std::slice::from_raw_parts(v.as_ptr() as *const u8, std::mem::size_of_val(v)) }
+}
+
+fn read_raw<T: Plain>(r: &mut impl Read, len: usize) -> std::io::Result<Vec<T>> {
+    let mut v = vec![T::default(); len];
+    // SAFETY: as in `bytes_of`; any bytes read form valid f32 / f64 values.
+    let bytes = unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr() as *mut u8, std::mem::size_of_val(&v[..])) };
+    r.read_exact(bytes)?;
+    Ok(v)
+}
+
+fn read_values(r: &mut impl Read, single: bool, len: usize) -> std::io::Result<FactorValues> {
+    Ok(if single { FactorValues::Single(read_raw(r, len)?) } else { FactorValues::Double(read_raw(r, len)?) })
+}
+
+fn write_values(w: &mut impl Write, v: &FactorValues) -> std::io::Result<()> {
+    match v {
+        FactorValues::Single(v) => w.write_all(bytes_of(v)),
+        FactorValues::Double(v) => w.write_all(bytes_of(v)),
+    }
+}
+
 /// The kept setup for `key`, if the folder has it (anything unreadable counts as missing).
 pub fn load(dir: &Path, key: u64) -> Option<KeptSetup> {
     let f = std::fs::File::open(file(dir, key)).ok()?;
-    let mut reader = std::io::BufReader::with_capacity(1 << 20, f);
-    let kept: KeptSetup = bincode::serde::decode_from_std_read(&mut reader, bincode::config::standard()).ok()?;
-    (kept.format == FORMAT && kept.key == key).then_some(kept)
+    let mut r = std::io::BufReader::with_capacity(1 << 20, f);
+    let header: Header = bincode::serde::decode_from_std_read(&mut r, bincode::config::standard()).ok()?;
+    if header.format != FORMAT || header.key != key {
+        return None;
+    }
+    let k_eff = read_values(&mut r, header.k_eff_single, header.k_eff_len).ok()?;
+    let k_static = match header.k_static {
+        Some((len, order)) => Some((read_values(&mut r, false, len).ok()?, order)),
+        None => None,
+    };
+    let condensation = match header.condensation {
+        Some((mut parts, z_len)) => {
+            parts.z = read_raw(&mut r, z_len).ok()?;
+            Some(parts)
+        }
+        None => None,
+    };
+    Some(KeptSetup { key, factors: KeptFactors { k_eff, k_eff_order: header.k_eff_order, k_static }, condensation })
 }
 
 /// Keep `setup` (written to a temporary name, then renamed), and remove the others.
-pub fn store(dir: &Path, setup: &KeptSetup) -> std::io::Result<()> {
+pub fn store(dir: &Path, mut setup: KeptSetup) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
     let target = file(dir, setup.key);
     let partial = target.with_extension("partial");
     {
         let f = std::fs::File::create(&partial)?;
-        let mut writer = std::io::BufWriter::with_capacity(1 << 20, f);
-        bincode::serde::encode_into_std_write(setup, &mut writer, bincode::config::standard()).map_err(std::io::Error::other)?;
-        std::io::Write::flush(&mut writer)?;
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
+        let z = setup.condensation.as_mut().map(|p| std::mem::take(&mut p.z)).unwrap_or_default();
+        let k = &setup.factors;
+        let header = Header {
+            format: FORMAT,
+            key: setup.key,
+            k_eff_single: matches!(k.k_eff, FactorValues::Single(_)),
+            k_eff_len: k.k_eff.len(),
+            k_eff_order: k.k_eff_order.clone(),
+            k_static: k.k_static.as_ref().map(|(v, order)| (v.len(), order.clone())),
+            condensation: setup.condensation.take().map(|p| (p, z.len())),
+        };
+        if let Some((FactorValues::Single(_), _)) = &k.k_static {
+            return Err(std::io::Error::other("the static factor is kept in f64"));
+        }
+        bincode::serde::encode_into_std_write(&header, &mut w, bincode::config::standard()).map_err(std::io::Error::other)?;
+        write_values(&mut w, &k.k_eff)?;
+        if let Some((v, _)) = &k.k_static {
+            write_values(&mut w, v)?;
+        }
+        w.write_all(bytes_of(&z))?;
+        w.flush()?;
     }
     std::fs::rename(&partial, &target)?;
     for entry in std::fs::read_dir(dir)?.flatten() {

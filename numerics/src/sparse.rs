@@ -88,25 +88,47 @@ impl Triplets {
             bucket[next[t.col]] = (t.row, t.val);
             next[t.col] += 1;
         }
-        let mut col_ptr = Vec::with_capacity(n + 1);
-        let mut row_idx = Vec::with_capacity(self.entries.len());
-        let mut values = Vec::with_capacity(self.entries.len());
-        col_ptr.push(0);
+        let mut csc = CscBuilder::with_capacity(n, self.entries.len());
         for j in 0..n {
-            let column = &mut bucket[count[j]..count[j + 1]];
-            column.sort_unstable_by_key(|e| e.0);
-            for &(row, val) in column.iter() {
-                if row_idx.len() > col_ptr[j] && *row_idx.last().expect("non-empty") == row {
-                    *values.last_mut().expect("non-empty") += val;
-                } else {
-                    row_idx.push(row);
-                    values.push(val);
-                }
-            }
-            col_ptr.push(row_idx.len());
+            csc.push_column(&mut bucket[count[j]..count[j + 1]]);
         }
-        let symbolic = faer::sparse::SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
-        Ok(SparseColMat::new(symbolic, values))
+        Ok(csc.finish())
+    }
+}
+
+/// A square CSC matrix built column by column from unsorted `(row, value)` entries,
+/// duplicates summed.
+struct CscBuilder {
+    n: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    values: Vec<f64>,
+}
+
+impl CscBuilder {
+    fn with_capacity(n: usize, nnz: usize) -> Self {
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        col_ptr.push(0);
+        CscBuilder { n, col_ptr, row_idx: Vec::with_capacity(nnz), values: Vec::with_capacity(nnz) }
+    }
+
+    fn push_column(&mut self, column: &mut [(usize, f64)]) {
+        column.sort_unstable_by_key(|e| e.0);
+        let start = self.row_idx.len();
+        for &(row, val) in column.iter() {
+            if self.row_idx.len() > start && *self.row_idx.last().expect("non-empty") == row {
+                *self.values.last_mut().expect("non-empty") += val;
+            } else {
+                self.row_idx.push(row);
+                self.values.push(val);
+            }
+        }
+        self.col_ptr.push(self.row_idx.len());
+    }
+
+    fn finish(self) -> Csc {
+        let symbolic = faer::sparse::SymbolicSparseColMat::new_checked(self.n, self.n, self.col_ptr, None, self.row_idx);
+        SparseColMat::new(symbolic, self.values)
     }
 }
 
@@ -122,9 +144,7 @@ fn available_memory() -> Option<usize> {
 /// columns: O(nnz), where assembling the sum from triplets sorts them).
 pub fn linear_combination(terms: &[(&Csc, f64)]) -> Csc {
     let n = terms[0].0.ncols();
-    let mut col_ptr = Vec::with_capacity(n + 1);
-    let (mut row_idx, mut values) = (Vec::new(), Vec::new());
-    col_ptr.push(0);
+    let mut csc = CscBuilder::with_capacity(n, terms.iter().map(|(a, _)| a.val().len()).max().unwrap_or(0));
     let mut column: Vec<(usize, f64)> = Vec::new();
     for j in 0..n {
         column.clear();
@@ -133,19 +153,9 @@ pub fn linear_combination(terms: &[(&Csc, f64)]) -> Csc {
             let (start, end) = (sym.col_ptr()[j], sym.col_ptr()[j + 1]);
             column.extend(sym.row_idx()[start..end].iter().zip(&a.val()[start..end]).map(|(&i, &v)| (i, scale * v)));
         }
-        column.sort_unstable_by_key(|e| e.0);
-        for &(i, v) in &column {
-            if row_idx.len() > col_ptr[j] && *row_idx.last().expect("non-empty") == i {
-                *values.last_mut().expect("non-empty") += v;
-            } else {
-                row_idx.push(i);
-                values.push(v);
-            }
-        }
-        col_ptr.push(row_idx.len());
+        csc.push_column(&mut column);
     }
-    let symbolic = faer::sparse::SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
-    SparseColMat::new(symbolic, values)
+    csc.finish()
 }
 
 /// `y = A x` (overwrite) or `y += A x`.

@@ -128,9 +128,10 @@ impl Condensation {
         nodes
     }
 
-    /// Bytes `Z_E` and the scratch of `G` take for `n` DOFs and these support points.
+    /// Peak bytes of the setup for `n` DOFs and these support points: `Z_E` and the scratch
+    /// of `G` in f64, and `Z_E`'s f32 copy.
     pub fn memory(n: usize, supports: &[SupportCoupling]) -> usize {
-        16 * n * Self::interface_nodes(supports).len()
+        20 * n * Self::interface_nodes(supports).len()
     }
 
     pub fn new(newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> (Self, InterfaceResponse) {

@@ -725,10 +725,15 @@ impl Continuum {
         self.accepted_g = Some((t, g));
     }
 
+    /// The step after the last accepted one, from its forces extrapolated (if speculating).
+    fn next_speculation(&self) -> Option<Speculation> {
+        let (t, g) = self.accepted_g.as_ref().filter(|_| self.speculative_steps)?;
+        Some(Speculation::after(*t, self.coefficients.dt, g, self.accepted_before.as_ref().map(|(_, b)| &b[..])))
+    }
+
     /// Start the step after the current state on the worker, from extrapolated forces.
     fn speculate(&mut self) -> Result<(), SolverError> {
-        let Some((t, g)) = self.accepted_g.as_ref().filter(|_| self.speculative_steps) else { return Ok(()) };
-        let next = Speculation::after(*t, self.coefficients.dt, g, self.accepted_before.as_ref().map(|(_, b)| &b[..]));
+        let Some(next) = self.next_speculation() else { return Ok(()) };
         self.core.lend(next.job())?;
         self.speculation = Some(next);
         Ok(())
@@ -749,8 +754,7 @@ impl Continuum {
         let [committed, current, _] = &mut self.outside_states;
         committed.clone_from(current);
         self.remember(Some((p.t, p.g)));
-        let (t, g) = self.accepted_g.as_ref().expect("just remembered");
-        let next = Speculation::after(*t, self.coefficients.dt, g, self.accepted_before.as_ref().map(|(_, b)| &b[..]));
+        let next = self.next_speculation().expect("speculating, and a step just accepted");
         self.core.lend(Speculation::commit_job(dg, p.t, &next))?;
         self.stress_due = true;
         self.speculation = Some(next);

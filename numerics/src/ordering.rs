@@ -90,6 +90,73 @@ enum Task {
     Emit(Vec<usize>),
 }
 
+/// A reverse Cuthill-McKee ordering of the symmetric matrix `a` (`order[new] = old`): a
+/// breadth-first search from a pseudo-peripheral unknown (George and Liu 1981, section 4.3),
+/// neighbours by increasing degree, reversed. It keeps a banded matrix's factor inside a
+/// narrow envelope, which [`crate::envelope`] solves with contiguous loops.
+pub fn reverse_cuthill_mckee(a: &Csc) -> Vec<usize> {
+    let n = a.nrows();
+    let sym = a.symbolic();
+    let (col_ptr, row_idx) = (sym.col_ptr(), sym.row_idx());
+    let neighbours = |i: usize| row_idx[col_ptr[i]..col_ptr[i + 1]].iter().copied().filter(move |&j| j != i);
+    let degree: Vec<usize> = (0..n).map(|i| neighbours(i).count()).collect();
+    let mut visited = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    // Breadth-first levels from `root` over the unvisited part, without marking it.
+    let levels = |root: usize, visited: &[bool]| -> Vec<Vec<usize>> {
+        let mut seen = visited.to_vec();
+        seen[root] = true;
+        let mut levels = vec![vec![root]];
+        loop {
+            let mut next = Vec::new();
+            for &i in levels.last().unwrap() {
+                for j in neighbours(i) {
+                    if !seen[j] {
+                        seen[j] = true;
+                        next.push(j);
+                    }
+                }
+            }
+            if next.is_empty() {
+                return levels;
+            }
+            levels.push(next);
+        }
+    };
+    while order.len() < n {
+        let start = (0..n).filter(|&i| !visited[i]).min_by_key(|&i| degree[i]).expect("an unvisited unknown");
+        // Pseudo-peripheral root: move to a least-degree unknown of the last level while the
+        // eccentricity grows.
+        let mut root = start;
+        let mut depth = levels(root, &visited).len();
+        for _ in 0..8 {
+            let last = levels(root, &visited).pop().unwrap();
+            let candidate = *last.iter().min_by_key(|&&i| degree[i]).unwrap();
+            let d = levels(candidate, &visited).len();
+            if d <= depth {
+                break;
+            }
+            (root, depth) = (candidate, d);
+        }
+        let first = order.len();
+        visited[root] = true;
+        order.push(root);
+        let mut head = first;
+        while head < order.len() {
+            let i = order[head];
+            head += 1;
+            let mut next: Vec<usize> = neighbours(i).filter(|&j| !visited[j]).collect();
+            next.sort_by_key(|&j| degree[j]);
+            for j in next {
+                visited[j] = true;
+                order.push(j);
+            }
+        }
+    }
+    order.reverse();
+    order
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

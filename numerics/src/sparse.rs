@@ -3,12 +3,19 @@
 //! and numeric factorisation separated; the time loop allocates nothing).
 
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymmetricOrdering};
+use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering};
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Accum, ColMut, ColRef, Conj, Par, Side};
 
 use crate::newmark::{NewmarkCoefficients, NewmarkParameters};
+use crate::envelope::EnvelopeFactor;
+use crate::ordering::reverse_cuthill_mckee;
+use crate::panel_factor::{PanelFactor, Supernode};
+
+/// A simplicial factor is solved by its envelope when that holds at most this many times its
+/// entries (zeros within the band cost less than index loads).
+const ENVELOPE_LIMIT: usize = 3;
 
 pub type Csc = SparseColMat<usize, f64>;
 
@@ -210,6 +217,11 @@ pub struct Cholesky {
     /// The pattern of a simplicial factor (small, banded matrices such as the track's), solved
     /// by the plain substitutions below.
     simplicial: Option<SimplicialPattern>,
+    /// A simplicial factor by its column envelopes, when that is not much larger (f64 solves).
+    envelope: Option<EnvelopeFactor>,
+    /// The factor with its negligible rows dropped, when step solves use it
+    /// ([`Cholesky::set_dropped_panels`]).
+    panels: Option<PanelFactor>,
 }
 
 /// A simplicial factor `L` in CSC form, the diagonal first in each column, and the
@@ -351,8 +363,25 @@ impl Cholesky {
             }
             None => SymmetricOrdering::Amd,
         };
-        let symbolic = factorize_symbolic_cholesky(a.symbolic(), Side::Lower, ordering, Default::default())
+        let mut symbolic = factorize_symbolic_cholesky(a.symbolic(), Side::Lower, ordering, Default::default())
             .map_err(|e| SparseError::Factorisation(format!("{e:?}")))?;
+        if order.is_none() && matches!(symbolic.raw(), SymbolicCholeskyRaw::Simplicial(_)) {
+            // A small factor: a banded order whose envelope is not much larger than the
+            // minimum-degree factor solves faster ([`EnvelopeFactor`]).
+            let rcm = reverse_cuthill_mckee(a);
+            let mut inv = vec![0; rcm.len()];
+            for (new, &old) in rcm.iter().enumerate() {
+                inv[old] = new;
+            }
+            let banded = factorize_symbolic_cholesky(a.symbolic(), Side::Lower, SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&rcm, &inv, rcm.len())), Default::default());
+            if let Ok(banded) = banded {
+                if let SymbolicCholeskyRaw::Simplicial(f) = banded.raw() {
+                    if EnvelopeFactor::size(f.col_ptr(), f.row_idx()) <= ENVELOPE_LIMIT * symbolic.len_val() {
+                        symbolic = banded;
+                    }
+                }
+            }
+        }
         let bytes = 8 * symbolic.len_val();
         if let Some(available) = available_memory() {
             // Refuse rather than be killed by the kernel halfway through a study.
@@ -397,7 +426,13 @@ impl Cholesky {
             }),
             faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Supernodal(_) => None,
         };
-        let mut factor = Cholesky { symbolic, values, mem, single: None, simplicial };
+        let envelope = match symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(f) if !values.is_empty() && EnvelopeFactor::size(f.col_ptr(), f.row_idx()) <= ENVELOPE_LIMIT * symbolic.len_val() => {
+                Some(EnvelopeFactor::new(symbolic.perm().map(|p| (p.arrays().0.to_vec(), p.arrays().1.to_vec())), f.col_ptr(), f.row_idx(), &values))
+            }
+            _ => None,
+        };
+        let mut factor = Cholesky { symbolic, values, mem, single: None, simplicial, envelope, panels: None };
         if let Some(single) = single {
             factor.single = Some(factor.single_precision(single));
         }
@@ -420,8 +455,30 @@ impl Cholesky {
         self.single = on.then(|| self.single_precision(self.values.iter().map(|&v| v as f32).collect()));
     }
 
+    /// Solve with [`PanelFactor`]: the f32 factor without the rows of its panels whose entries
+    /// are all below `tolerance` times the row's diagonal entry (None, or a simplicial
+    /// factor: the whole factor). For matrices whose inverse decays fast with the distance
+    /// between DOFs (a mass-dominated Newmark step); block solves stay exact.
+    pub fn set_dropped_panels(&mut self, tolerance: Option<f64>) {
+        self.panels = tolerance.and_then(|t| self.panel_factor(t));
+    }
+
+    /// Entries of the dropped-panel factor, if step solves use one.
+    pub fn dropped_panel_entries(&self) -> Option<usize> {
+        self.panels.as_ref().map(|p| p.entries())
+    }
+
+    /// Whether `solve_in_place` rounds to f32 (the rounded or the dropped-panel factor).
+    fn single_precision_solves(&self) -> bool {
+        self.single.is_some() || self.panels.is_some()
+    }
+
     /// Overwrite `b` with `A⁻¹ b`.
     pub fn solve_in_place(&mut self, b: &mut [f64]) {
+        if let Some(panels) = &mut self.panels {
+            panels.solve_in_place(b);
+            return;
+        }
         if let (Some(single), Some(pattern)) = (&self.single, &mut self.simplicial) {
             pattern.solve(&single.values, b);
             return;
@@ -435,6 +492,10 @@ impl Cholesky {
             for (o, &x) in b.iter_mut().zip(single.b.iter()) {
                 *o = x as f64;
             }
+            return;
+        }
+        if let Some(envelope) = &mut self.envelope {
+            envelope.solve_in_place(b);
             return;
         }
         if let Some(pattern) = &mut self.simplicial {
@@ -465,6 +526,39 @@ impl Cholesky {
     /// Nonzeros of the factor (memory: 8 bytes each, plus 4 in single precision).
     pub fn factor_nonzeros(&self) -> usize {
         self.symbolic.len_val()
+    }
+
+    /// The factor re-blocked into panels with negligible rows dropped ([`PanelFactor`]); None
+    /// for a simplicial factor.
+    pub fn panel_factor(&self, tolerance: f64) -> Option<PanelFactor> {
+        let SymbolicCholeskyRaw::Supernodal(sym) = self.symbolic.raw() else { return None };
+        let perm = self.symbolic.perm().map(|p| {
+            let (fwd, inv) = p.arrays();
+            (fwd.to_vec(), inv.to_vec())
+        });
+        let n = self.symbolic.nrows();
+        let (begin, end, ptr_row, ptr_val, row_idx) = (sym.supernode_begin(), sym.supernode_end(), sym.col_ptr_for_row_idx(), sym.col_ptr_for_val(), sym.row_idx());
+        let nodes = |s: usize| (begin[s], end[s] - begin[s], &row_idx[ptr_row[s]..ptr_row[s + 1]], ptr_val[s]..ptr_val[s + 1]);
+        Some(match &self.single {
+            Some(single) => PanelFactor::new(
+                n,
+                perm,
+                (0..sym.n_supernodes()).map(|s| {
+                    let (start, ncols, pattern, v) = nodes(s);
+                    Supernode { start, ncols, pattern, values: &single.values[v] }
+                }),
+                tolerance,
+            ),
+            None => PanelFactor::new(
+                n,
+                perm,
+                (0..sym.n_supernodes()).map(|s| {
+                    let (start, ncols, pattern, v) = nodes(s);
+                    Supernode { start, ncols, pattern, values: &self.values[v] }
+                }),
+                tolerance,
+            ),
+        })
     }
 }
 
@@ -509,6 +603,64 @@ impl Symmetric32 {
     }
 }
 
+/// `M` and `C` on the union of their patterns, an entry's two values side by side: the
+/// history load `M x + C y` in one pass over one index array (the track's, several times per
+/// vehicle-track step).
+struct MassDamping {
+    col_ptr: Vec<usize>,
+    row_idx: Vec<u32>,
+    values: Vec<[f64; 2]>,
+    /// `[x_i, y_i]`: one gather per entry.
+    x: Vec<[f64; 2]>,
+}
+
+impl MassDamping {
+    fn new(m: &Csc, c: &Csc) -> Self {
+        let n = m.ncols();
+        let (ms, cs) = (m.symbolic(), c.symbolic());
+        let (mut col_ptr, mut row_idx, mut values) = (vec![0], Vec::new(), Vec::new());
+        for j in 0..n {
+            let mut entries: Vec<(usize, [f64; 2])> = Vec::new();
+            for (&i, &v) in ms.row_idx()[ms.col_ptr()[j]..ms.col_ptr()[j + 1]].iter().zip(&m.val()[ms.col_ptr()[j]..ms.col_ptr()[j + 1]]) {
+                entries.push((i, [v, 0.0]));
+            }
+            for (&i, &v) in cs.row_idx()[cs.col_ptr()[j]..cs.col_ptr()[j + 1]].iter().zip(&c.val()[cs.col_ptr()[j]..cs.col_ptr()[j + 1]]) {
+                entries.push((i, [0.0, v]));
+            }
+            entries.sort_by_key(|e| e.0);
+            for (i, v) in entries {
+                match row_idx.last() {
+                    Some(&last) if values.len() > col_ptr[j] && last as usize == i => {
+                        let e: &mut [f64; 2] = values.last_mut().expect("an entry");
+                        e[0] += v[0];
+                        e[1] += v[1];
+                    }
+                    _ => {
+                        row_idx.push(i as u32);
+                        values.push(v);
+                    }
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+        MassDamping { col_ptr, row_idx, values, x: vec![[0.0; 2]; n] }
+    }
+
+    /// `out += M x + C y` (column dot products: both are symmetric).
+    fn add_product(&self, out: &mut [f64]) {
+        for (j, o) in out.iter_mut().enumerate() {
+            let (start, end) = (self.col_ptr[j], self.col_ptr[j + 1]);
+            let (mut a, mut b) = (0.0, 0.0);
+            for (&i, v) in self.row_idx[start..end].iter().zip(&self.values[start..end]) {
+                let x = self.x[i as usize];
+                a += v[0] * x[0];
+                b += v[1] * x[1];
+            }
+            *o += a + b;
+        }
+    }
+}
+
 /// Damping of the Rayleigh form plus a remainder, `C = alpha M + beta K + C_r`, which the
 /// increment load uses to pass over `K`'s pattern once instead of over `K` and `C`
 /// ([`SparseNewmark::set_rayleigh_damping`]).
@@ -526,6 +678,8 @@ pub struct SparseNewmark {
     pub k: Csc,
     /// `C`'s Rayleigh form, when known: the increment load's fast path.
     rayleigh: Option<RayleighDamping>,
+    /// `M` and `C` on one pattern, built at the first history load.
+    mass_damping: Option<MassDamping>,
     coefficients: NewmarkCoefficients,
     k_eff: Cholesky,
     /// `K_eff` itself, for the increment form of single-precision steps.
@@ -571,7 +725,7 @@ impl SparseNewmark {
             None => (Cholesky::with_ordering(&k_eff_matrix, "effective stiffness", ordering.as_deref())?, None),
         };
         let n = k.ncols();
-        Ok(SparseNewmark { m, c, k, rayleigh: None, coefficients, k_eff, k_eff_matrix, k_static, ordering, rhs: vec![0.0; n], tmp: vec![0.0; n] })
+        Ok(SparseNewmark { m, c, k, rayleigh: None, mass_damping: None, coefficients, k_eff, k_eff_matrix, k_static, ordering, rhs: vec![0.0; n], tmp: vec![0.0; n] })
     }
 
     /// The factors' values and orderings, to keep for a later setup of the same system.
@@ -610,11 +764,34 @@ impl SparseNewmark {
     /// scales with the step's change of state, not with the state.
     pub fn set_single_precision_steps(&mut self, on: bool) {
         self.k_eff.set_single_precision(on);
+        if !on {
+            self.k_eff.set_dropped_panels(None);
+        }
+    }
+
+    /// Single-precision step solves with the factor's negligible panel rows dropped
+    /// ([`Cholesky::set_dropped_panels`]): `tolerance` relative to each row's diagonal entry of
+    /// `L`; 0 keeps the whole factor. Only with single-precision steps (the dropped factor is
+    /// f32); returns the entries kept, if any were dropped.
+    pub fn set_step_factor_drop_tolerance(&mut self, tolerance: f64) -> Option<usize> {
+        let on = tolerance > 0.0 && self.k_eff.single.is_some();
+        self.k_eff.set_dropped_panels(on.then_some(tolerance));
+        self.k_eff.dropped_panel_entries()
     }
 
     /// Nonzeros of the effective-stiffness factor.
     pub fn factor_nonzeros(&self) -> usize {
         self.k_eff.factor_nonzeros()
+    }
+
+    /// The effective-stiffness factor.
+    pub fn effective_factor(&self) -> &Cholesky {
+        &self.k_eff
+    }
+
+    /// The effective stiffness `K + c0 M + c1 C`.
+    pub fn effective_matrix(&self) -> &Csc {
+        &self.k_eff_matrix
     }
 
     /// The static equilibrium under `f` (`K u = f`, at rest), into `s`: the state a static
@@ -653,15 +830,11 @@ impl SparseNewmark {
     /// `out`.
     pub fn add_history_load(&mut self, s0: &State, out: &mut [f64]) {
         let k = self.coefficients;
-        let n = self.tmp.len();
-        for i in 0..n {
-            self.tmp[i] = k.c0 * s0.u[i] + k.c2 * s0.v[i] + k.c3 * s0.a[i];
+        let pair = self.mass_damping.get_or_insert_with(|| MassDamping::new(&self.m, &self.c));
+        for (i, x) in pair.x.iter_mut().enumerate() {
+            *x = [k.c0 * s0.u[i] + k.c2 * s0.v[i] + k.c3 * s0.a[i], k.c1 * s0.u[i] + k.c4 * s0.v[i] + k.c5 * s0.a[i]];
         }
-        mul_symmetric(&self.m, &self.tmp, out, true);
-        for i in 0..n {
-            self.tmp[i] = k.c1 * s0.u[i] + k.c4 * s0.v[i] + k.c5 * s0.a[i];
-        }
-        mul_symmetric(&self.c, &self.tmp, out, true);
+        pair.add_product(out);
     }
 
     /// The step's load on the increment of the state, `h - K_eff u0 = M (c2 v + c3 a) +
@@ -697,6 +870,35 @@ impl SparseNewmark {
             self.tmp[i] = -s0.u[i];
         }
         mul_symmetric(&self.k, &self.tmp, out, true);
+    }
+
+    /// The increment loads ([`SparseNewmark::add_increment_load`]) of the states a step makes
+    /// from rest by the displacements `u` (the `n x cols` column-major block): `v` and `a`
+    /// follow `u` as in a step. They are one matrix times `u`,
+    /// `((c2 v_u + c3 a_u) M + (c4 v_u + c5 a_u) C - K) u`, formed once and applied to the
+    /// block's columns on all cores (setup work).
+    pub fn increment_loads_of_displacements(&self, u: &[f64], cols: usize) -> Vec<f64> {
+        let n = self.tmp.len();
+        assert_eq!(u.len(), n * cols, "an n x cols block");
+        let k = self.coefficients;
+        let (v_u, a_u) = k.update(0.0, 0.0, 0.0, 1.0);
+        let a = linear_combination(&[(&self.m, k.c2 * v_u + k.c3 * a_u), (&self.c, k.c4 * v_u + k.c5 * a_u), (&self.k, -1.0)]);
+        let mut out = vec![0.0; n * cols];
+        // Column by column with the symmetric gather product, the columns split over the
+        // cores (faer's general sparse-dense product scatters, and is slower here).
+        let threads = std::thread::available_parallelism().map_or(1, |p| p.get()).min(cols.max(1));
+        let per = cols.div_ceil(threads.max(1)).max(1);
+        std::thread::scope(|scope| {
+            for (out, u) in out.chunks_mut(per * n).zip(u.chunks(per * n)) {
+                let a = &a;
+                scope.spawn(move || {
+                    for (o, x) in out.chunks_mut(n).zip(u.chunks(n)) {
+                        mul_symmetric(a, x, o, false);
+                    }
+                });
+            }
+        });
+        out
     }
 
     /// Declare `C = alpha M + beta K + C_r` (`rest` = `C_r`): the increment load then passes
@@ -773,7 +975,7 @@ impl SparseNewmark {
 
     /// `K_eff u1 = rhs`; in single precision through the increment (`rhs - K_eff u0`).
     fn solve_step(&mut self, mut rhs: Vec<f64>, s0: &State, s1: &mut State) {
-        if self.k_eff.single.is_some() {
+        if self.k_eff.single_precision_solves() {
             mul_symmetric(&self.k_eff_matrix, &s0.u, &mut self.tmp, false);
             for (r, t) in rhs.iter_mut().zip(&self.tmp) {
                 *r -= t;
@@ -852,6 +1054,136 @@ mod tests {
             let res = ax.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
             assert!(res < 1e-12, "residual {res:e}");
             println!("{nx}x{ny}x{nz}: simplicial {}, difference to faer {diff:e}", chol.simplicial.is_some());
+        }
+    }
+
+    /// A banded matrix given in a scrambled order: reverse Cuthill-McKee restores a band no
+    /// wider than the natural one, the factor is solved by its envelope, and the solve equals
+    /// faer's.
+    #[test]
+    fn banded_matrix_is_solved_by_its_envelope() {
+        let natural = stencil(60, 2, 2);
+        let n = natural.nrows();
+        let scramble: Vec<usize> = (0..n).map(|i| (i * 7919) % n).collect();
+        let mut t = Triplets::new(n);
+        let sym = natural.symbolic();
+        for j in 0..n {
+            for p in sym.col_ptr()[j]..sym.col_ptr()[j + 1] {
+                t.add(scramble[sym.row_idx()[p]], scramble[j], natural.val()[p]);
+            }
+        }
+        let a = t.build().unwrap();
+        let bandwidth = |a: &Csc, position: &dyn Fn(usize) -> usize| {
+            let sym = a.symbolic();
+            (0..n).flat_map(|j| sym.row_idx()[sym.col_ptr()[j]..sym.col_ptr()[j + 1]].iter().map(move |&i| (i, j))).map(|(i, j)| position(i).abs_diff(position(j))).max().unwrap()
+        };
+        let order = crate::ordering::reverse_cuthill_mckee(&a);
+        let mut at = vec![0; n];
+        for (new, &old) in order.iter().enumerate() {
+            at[old] = new;
+        }
+        let (b0, b_rcm, b_scrambled) = (bandwidth(&natural, &|i| i), bandwidth(&a, &|i| at[i]), bandwidth(&a, &|i| i));
+        println!("bandwidth: natural {b0}, scrambled {b_scrambled}, reverse Cuthill-McKee {b_rcm}");
+        assert!(b_rcm <= b0 && b_scrambled > 10 * b0);
+        let mut chol = Cholesky::new(&a, "test").unwrap();
+        assert!(chol.envelope.is_some(), "a banded factor is solved by its envelope");
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+        let (mut x1, mut x2) = (b.clone(), b.clone());
+        chol.solve_with_faer(&mut x1);
+        chol.solve_in_place(&mut x2);
+        let diff = x1.iter().zip(&x2).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+        let scale = x1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(diff <= 1e-13 * scale, "envelope differs from faer by {diff:e} of {scale:e}");
+    }
+
+    /// The rows of the panels of a supernodal factor: kept whole, the f32 panels solve to the
+    /// f32 rounding; with the rows below 1e-8 of their diagonal dropped, a matrix whose
+    /// inverse decays with distance (a mass-dominated step matrix, like the soil's) loses most
+    /// of its factor's entries and keeps its solution to the same rounding.
+    #[test]
+    fn dropped_panels_keep_the_solution_of_a_decaying_inverse() {
+        // The stencil plus a mass-like diagonal that dominates it, as `c0 M` does the soil's.
+        let k = stencil(30, 9, 9);
+        let n = k.nrows();
+        let mut mass = Triplets::new(n);
+        (0..n).for_each(|i| mass.add(i, i, 1000.0));
+        let a = linear_combination(&[(&k, 1.0), (&mass.build().unwrap(), 1.0)]);
+        let mut chol = Cholesky::new(&a, "test").unwrap();
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() + if i == n / 2 { 10.0 } else { 0.0 }).collect();
+        let mut exact = b.clone();
+        chol.solve_in_place(&mut exact);
+        let scale = exact.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let error = |p: &mut PanelFactor| {
+            let mut x = b.clone();
+            p.solve_in_place(&mut x);
+            x.iter().zip(&exact).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt() / scale
+        };
+        let mut whole = chol.panel_factor(0.0).expect("a supernodal factor");
+        let mut dropped = chol.panel_factor(1e-8).unwrap();
+        let mut coarse = chol.panel_factor(1e-2).unwrap();
+        let (e_whole, e_dropped, e_coarse) = (error(&mut whole), error(&mut dropped), error(&mut coarse));
+        let kept = dropped.entries() as f64 / dropped.exact_entries() as f64;
+        println!("panels: whole {e_whole:.2e} ({} entries), 1e-8: {e_dropped:.2e} ({:.0}% kept), 1e-2: {e_coarse:.2e}", whole.entries(), 100.0 * kept);
+        assert!(whole.entries() as f64 > 0.9 * whole.exact_entries() as f64 && e_whole < 1e-6, "only the factor's exact zeros are left out");
+        assert!(kept < 0.5, "{:.0}% kept", 100.0 * kept);
+        assert!(e_dropped < 2.0 * e_whole + 1e-7, "dropping at 1e-8 costs {e_dropped:e} against {e_whole:e}");
+        assert!(e_coarse > 10.0 * e_dropped, "a coarse tolerance is an approximation ({e_coarse:e})");
+    }
+
+    /// The history load in one pass over `M` and `C` equals the two products, and the
+    /// increment loads of a block of displacements equal the per-state increment load.
+    #[test]
+    fn one_pass_loads_equal_the_products() {
+        let k = stencil(5, 4, 3);
+        let n = k.ncols();
+        let mut kt = Triplets::new(n);
+        let sym = k.symbolic();
+        for j in 0..n {
+            for p in sym.col_ptr()[j]..sym.col_ptr()[j + 1] {
+                kt.add(sym.row_idx()[p], j, k.val()[p]);
+            }
+        }
+        let (mut m, mut c) = (Triplets::new(n), Triplets::new(n));
+        for i in 0..n {
+            m.add(i, i, 1.0 + (i % 7) as f64);
+            if i + 3 < n {
+                m.add(i, i + 3, 0.1);
+                m.add(i + 3, i, 0.1);
+            }
+            if i % 5 == 0 && i + 1 < n {
+                c.add(i, i, 3.0);
+                c.add(i, i + 1, -1.0);
+                c.add(i + 1, i, -1.0);
+                c.add(i + 1, i + 1, 1.0);
+            }
+        }
+        let mut nm = SparseNewmark::new(&m, &c, &kt, NewmarkParameters::default(), 1e-3).unwrap();
+        let s = State {
+            u: (0..n).map(|i| (i as f64 * 1.1).sin() + 0.5).collect(),
+            v: (0..n).map(|i| (i as f64 * 0.3).sin()).collect(),
+            a: (0..n).map(|i| (i as f64 * 0.7).cos()).collect(),
+        };
+        let co = *nm.coefficients();
+        let mut expected = vec![1.0; n];
+        let x: Vec<f64> = (0..n).map(|i| co.c0 * s.u[i] + co.c2 * s.v[i] + co.c3 * s.a[i]).collect();
+        let y: Vec<f64> = (0..n).map(|i| co.c1 * s.u[i] + co.c4 * s.v[i] + co.c5 * s.a[i]).collect();
+        mul(&nm.m, &x, &mut expected, true);
+        mul(&nm.c, &y, &mut expected, true);
+        let mut got = vec![1.0; n];
+        nm.add_history_load(&s, &mut got);
+        let scale = expected.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
+        assert!(expected.iter().zip(&got).all(|(p, q)| (p - q).abs() <= 1e-13 * scale), "history load");
+        let cols = 3;
+        let block: Vec<f64> = (0..n * cols).map(|i| (i as f64 * 0.61).sin()).collect();
+        let loads = nm.increment_loads_of_displacements(&block, cols);
+        let (v_u, a_u) = co.update(0.0, 0.0, 0.0, 1.0);
+        for c in 0..cols {
+            let u = &block[c * n..(c + 1) * n];
+            let state = State { u: u.to_vec(), v: u.iter().map(|x| v_u * x).collect(), a: u.iter().map(|x| a_u * x).collect() };
+            let mut r = vec![0.0; n];
+            nm.add_increment_load(&state, &mut r);
+            let scale = r.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
+            assert!(r.iter().zip(&loads[c * n..(c + 1) * n]).all(|(p, q)| (p - q).abs() <= 1e-12 * scale), "increment load of column {c}");
         }
     }
 

@@ -165,19 +165,11 @@ impl Condensation {
         // columns make (module doc).
         let k = *newmark.coefficients();
         let (dv_du, da_du) = k.update(0.0, 0.0, 0.0, 1.0);
-        let mut rz = vec![0.0; n * ne];
-        let mut delta = State::zeros(n);
-        for c in 0..ne {
-            let col = &z[c * n..(c + 1) * n];
-            for i in 0..n {
-                (delta.u[i], delta.v[i], delta.a[i]) = (col[i], dv_du * col[i], da_du * col[i]);
-            }
-            newmark.add_increment_load(&delta, &mut rz[c * n..(c + 1) * n]);
-        }
+        let rz = newmark.increment_loads_of_displacements(&z, ne);
         let mut zr = faer::Mat::<f64>::zeros(ne, ne);
         let zm = faer::MatRef::from_column_major_slice(&z, n, ne);
         let rm = faer::MatRef::from_column_major_slice(&rz, n, ne);
-        faer::linalg::matmul::matmul(zr.as_mut(), faer::Accum::Replace, zm.transpose(), rm, 1.0, faer::Par::Seq);
+        faer::linalg::matmul::matmul(zr.as_mut(), faer::Accum::Replace, zm.transpose(), rm, 1.0, faer::Par::rayon(0));
         drop(rz);
         let ge: Vec<f64> = (0..ne * ne).map(|i| ez[i] + zr[(i % ne, i / ne)]).collect();
         let g = congruence(&w, &ge, ne);

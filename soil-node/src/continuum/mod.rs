@@ -130,6 +130,15 @@ pub struct ContinuumSection {
     /// 0.3 s, 2e-6 of the peak displacements and 2e-5 of the peak accelerations. `"double"`
     /// where round-off equality matters (tests against the direct or monolithic solution).
     pub step_precision: Precision,
+    /// With single-precision steps, drop the rows of the step factor's 8-column panels whose
+    /// entries are all below this fraction of the row's diagonal entry of `L`
+    /// ([`tttz_numerics::panel_factor`]); 0 keeps the whole factor. The step matrix is
+    /// dominated by its mass term, so its factor decays fast with the distance between DOFs:
+    /// on the default mesh 1e-8 keeps 26% of the factor's entries and the step's solve takes
+    /// 8 ms instead of 28 ms, with the error of the f32 solve unchanged (1.5e-7 of the
+    /// solution, measured: `cargo bench -p soil-node --bench step_factor_drop`; over steps:
+    /// `dropped_factor_steps_match_double_precision`).
+    pub factor_drop_tolerance: f64,
     /// Compute each step on a worker thread while the partners iterate on the window, from
     /// predicted support forces, and correct it by linearity at the commit (see
     /// [`speculation`]; needs `interface_condensation`). The results are the same to round-off;
@@ -183,6 +192,7 @@ impl Default for ContinuumSection {
             outside: OutsideGround::default(),
             interface_condensation: true,
             step_precision: Precision::Single,
+            factor_drop_tolerance: 1e-8,
             speculative_steps: true,
             setup_cache: None,
         }
@@ -249,6 +259,9 @@ impl Continuum {
         let s: ContinuumSection =
             toml::from_str(&setup.section).map_err(|e| SolverError::config(Role::Soil.as_str(), e.message().to_string()))?;
         s.newmark.validate().map_err(|r| SolverError::config("soil.newmark", r))?;
+        if !(0.0..=1e-4).contains(&s.factor_drop_tolerance) {
+            return Err(SolverError::config("soil.factor_drop_tolerance", "must be between 0 (keep the whole factor) and 1e-4 (the error grows with it: 1.7e-4 of the solution at 1e-4)"));
+        }
         let g = &s.geometry;
         if !(g.x_max > g.x_min && g.element_x > 0.0 && g.elements_across >= 2 && g.ground_depth > 0.0 && g.ground_half_width > g.top_half_width + g.slope * g.layer_bottoms[2]) {
             return Err(SolverError::config("soil.geometry", "needs x_max > x_min, element_x > 0, 2 or more elements across, and a ground wider than the embankment base"));
@@ -401,7 +414,8 @@ impl Continuum {
         };
         newmark.set_rayleigh_damping(s.rayleigh_alpha, s.rayleigh_beta, &c_rest).map_err(soil_error)?;
         newmark.set_single_precision_steps(s.step_precision == Precision::Single);
-        tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil set up");
+        let kept_entries = newmark.set_step_factor_drop_tolerance(s.factor_drop_tolerance);
+        tracing::info!(seconds = clock.elapsed().as_secs_f64(), factor = newmark.factor_nonzeros(), step_factor = kept_entries, "soil set up");
         // Surface displacement, then acceleration, under the track centre at each monitor.
         let on_mesh: Vec<(f64, [(usize, f64); 4])> = s.monitors.iter().filter_map(|&x| mesh.surface_weights(x, 0.0).map(|w| (x, w))).collect();
         let monitors: Vec<[(usize, f64); 4]> = on_mesh.iter().map(|(_, w)| *w).collect();
@@ -880,16 +894,43 @@ mod tests {
     /// deviator stress (measured), far below what soil parameters are known to.
     #[test]
     fn single_precision_steps_match_double_precision() {
-        let points: Vec<[f64; 3]> = (0..12).map(|i| [0.3 + 0.63 * i as f64, if i % 2 == 0 { -0.6 } else { 0.6 }, 0.0]).collect();
+        let (u, s, _) = precision_gap("", 8.0);
+        assert!(u <= 1e-5 && s <= 1e-5, "single precision: displacement {u:e}, deviator stress {s:e}");
+    }
+
+    /// The default step factor, f32 with the negligible rows of its panels dropped
+    /// (`factor_drop_tolerance = 1e-8`), against the f64 factor, on a mesh long enough for
+    /// the drop to matter (30 m): most of the factor goes, the steps stay within the f32
+    /// rounding of the whole factor.
+    #[test]
+    fn dropped_factor_steps_match_double_precision() {
+        let (u0, s0, whole) = precision_gap("factor_drop_tolerance = 0.0\n", 30.0);
+        let (u, s, kept) = precision_gap("", 30.0);
+        println!("step factor {kept} of {whole} entries: displacement {u:.2e} (whole f32 factor {u0:.2e}), deviator stress {s:.2e} ({s0:.2e})");
+        assert!(kept < whole / 2, "the drop keeps {kept} of {whole}");
+        assert!(u <= 1e-5 && s <= 1e-5, "dropped factor: displacement {u:e}, deviator stress {s:e}");
+    }
+
+    /// Single-precision step solves (`extra` in the section) against double precision: a
+    /// soil of the default's materials, `length` m long, under support loads that move and
+    /// oscillate over 40 steps. Returns the largest differences of displacement and deviator
+    /// stress relative to their largest values, and the entries of the step factor (of the
+    /// dropped one if any). The increment form keeps them at about 3e-7 (measured), far below
+    /// what soil parameters are known to.
+    fn precision_gap(extra: &str, length: f64) -> (f64, f64, usize) {
+        let count = (length / 0.63) as usize - 1;
+        let points: Vec<[f64; 3]> = (0..count).map(|i| [0.3 + 0.63 * i as f64, if i % 2 == 0 { -0.6 } else { 0.6 }, 0.0]).collect();
         let areas = vec![0.6; points.len()];
         let np = points.len();
         let make = |precision: &str| {
-            let section = format!("step_precision = \"{precision}\"\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
+            let section = format!("step_precision = \"{precision}\"\n{extra}[geometry]\nx_min = 0.0\nx_max = {length}\nelement_x = 1.0\n");
             let mut st = setup(&section, points.clone(), areas.clone());
             st.interfaces = "support_stiffness_per_area = 1.0e9\ntrack_soil_exchange = \"displacement\"\n".into();
             Continuum::new(&st).unwrap()
         };
         let (mut double, mut single) = (make("double"), make("single"));
+        let factor = single.newmark_mut().unwrap().effective_factor();
+        let entries = factor.dropped_panel_entries().unwrap_or(factor.factor_nonzeros());
         let ne = double.mesh.elements.len();
         let (mut out_d, mut out_s) = (vec![0.0; 2 * np + ne], vec![0.0; 2 * np + ne]);
         let (mut u_err, mut u_scale, mut s_err, mut s_scale): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
@@ -916,9 +957,8 @@ mod tests {
             s_err = s_err.max(sd.iter().zip(&ss).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max));
             s_scale = s_scale.max(sd.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
         }
-        println!("single vs double precision steps: displacement {:.2e} of {:.2e}, deviator stress {:.2e} of {:.2e} Pa", u_err, u_scale, s_err, s_scale);
-        assert!(u_err <= 1e-5 * u_scale, "displacement differs by {u_err:e} of {u_scale:e}");
-        assert!(s_err <= 1e-5 * s_scale, "deviator stress differs by {s_err:e} of {s_scale:e}");
+        println!("single vs double precision steps ({extra:?}, {length} m): displacement {:.2e} of {:.2e}, deviator stress {:.2e} of {:.2e} Pa", u_err, u_scale, s_err, s_scale);
+        (u_err / u_scale, s_err / s_scale, entries)
     }
 
     /// Speculative steps (the default) give the direct step's results: a static start, then

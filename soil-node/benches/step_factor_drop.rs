@@ -11,7 +11,7 @@ use tttz_protocol::ports::TRACK_INTERFACE_DISPLACEMENT;
 use tttz_protocol::{PortSpec, Setup};
 
 fn main() {
-    let section = "[geometry]\nx_min = -10.0\nx_max = 50.0\nelement_x = 1.0\nelements_across = 9\nlayer_elements = [2, 3, 3]\nground_depth = 8.0\nground_elements = 8\n";
+    let section = "factor_drop_tolerance = 0.0\n[geometry]\nx_min = -10.0\nx_max = 50.0\nelement_x = 1.0\nelements_across = 9\nlayer_elements = [2, 3, 3]\nground_depth = 8.0\nground_elements = 8\n";
     let mut points = Vec::new();
     let mut x = -9.8;
     while x < 49.8 {
@@ -58,7 +58,7 @@ fn main() {
         x.copy_from_slice(&b);
         nm.solve_effective(&mut x);
     }
-    println!("exact factor: {} values, solve {:.2} ms, error {:.2e}", nm.factor_nonzeros(), t.elapsed().as_secs_f64() / reps as f64 * 1e3, err(&x));
+    println!("whole f32 factor (faer's supernodal solve): {} values, solve {:.2} ms, error {:.2e}", nm.factor_nonzeros(), t.elapsed().as_secs_f64() / reps as f64 * 1e3, err(&x));
     for tol in [0.0, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4] {
         let t0 = Instant::now();
         let mut p = nm.effective_factor().panel_factor(tol).unwrap();

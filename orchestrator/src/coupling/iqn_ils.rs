@@ -16,6 +16,14 @@ use super::Accelerator;
 /// once the model spans the interface's active subspace, and the cost grows with their square.
 const MAX_COLUMNS: usize = 64;
 
+/// A quasi-Newton update whose residual is this many times the one before it was built on
+/// stale secants: the reused instants' columns are dropped (the run restarts its history).
+/// Measured: with many voids under the track (the quick study with confined strengths of the
+/// granular layers, 25 open voids), the first update from reused columns overshot 10-19 times
+/// the residual window after window until the passage diverged; the default passage's updates
+/// grow by at most 7.5 times in its first window after the static start.
+const STALE_GROWTH: f64 = 10.0;
+
 pub struct IqnIls {
     omega0: f64,
     reuse: usize,
@@ -55,6 +63,12 @@ impl Accelerator for IqnIls {
     fn next(&mut self, x: &[f64], x_tilde: &[f64], next: &mut [f64]) {
         let n = x.len();
         let r: Vec<f64> = x_tilde.iter().zip(x).map(|(b, a)| b - a).collect();
+        if let Some((r_prev, _)) = &self.previous {
+            let norm = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>().sqrt();
+            if !self.old.is_empty() && norm(&r) > STALE_GROWTH * norm(r_prev) {
+                self.old.clear();
+            }
+        }
         if let Some((r_prev, xt_prev)) = &self.previous {
             self.v.push(r.iter().zip(r_prev).map(|(a, b)| a - b).collect());
             self.w.push(x_tilde.iter().zip(xt_prev).map(|(a, b)| a - b).collect());

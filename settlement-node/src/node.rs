@@ -51,27 +51,17 @@ pub struct SettlementSection {
 /// gives. The rest are assumptions (README "Assumed parameters"):
 /// - subsoil: Li & Selig (1996) Table 2 for lean clay (CL), a = 1.1 %, b = 0.16, m = 2.0;
 /// - abutment (concrete): no plastic strain (a = 0);
-/// - static strengths σ_s (not in the paper, "from [26,43]"), Li & Selig's compressive
-///   strength of the layer's soil:
-///   - fine-grained layers, their unconfined compressive strength: compacted subgrade fill
-///     300 kPa (bed bottom) and 200 kPa (body), medium clay 100 kPa (subsoil; Terzaghi, Peck
-///     and Mesri 1996, Table 11.4: medium clay 50-100 kPa);
-///   - unbound graded crushed stone (surface layer, gravel wedge) has no unconfined strength:
-///     its strength is the triaxial one at the confinement it has in place, Mohr-Coulomb
-///     `q_f = (2 σ_3 sin φ + 2 c cos φ) / (1 - sin φ)` with φ = 45°, an apparent cohesion
-///     c = 10 kPa (dense graded crushed stone: φ 40-50°), `σ_3 = K_0 σ_v`, `K_0 = 1 - sin φ`
-///     (Jaky 1944), and `σ_v` from the slab track's dead load on the subgrade (rails, slab,
-///     filling layer and baseplate of the track defaults: 4.3 t/m over the 3.1 m baseplate,
-///     13.6 kPa) and the layers above (Table A.4 densities): 73 kPa at the surface layer's
-///     mid-depth (0.2 m) and 101 kPa at the wedge's mid-depth under point A (1.5 m), taken as
-///     75 and 100 kPa.
+/// - static strengths σ_s (not in the paper, "from [26,43]"): unconfined compressive strength
+///   of well-compacted graded crushed stone about 400 kPa (surface layer and gravel wedge),
+///   compacted subgrade fill 300 kPa (bed bottom) and 200 kPa (body), medium clay 100 kPa
+///   (subsoil; Terzaghi, Peck and Mesri 1996, Table 11.4: medium clay 50-100 kPa).
 pub fn default_layers() -> BTreeMap<String, LiSelig> {
     let l = |a_percent: f64, b: f64, m: f64, static_strength: f64| LiSelig { a_percent, b, m, static_strength };
     BTreeMap::from([
-        ("surface".to_string(), l(0.52, 0.15, 1.49, 75e3)),
+        ("surface".to_string(), l(0.52, 0.15, 1.49, 400e3)),
         ("bed_bottom".to_string(), l(0.39, 0.11, 1.45, 300e3)),
         ("body".to_string(), l(0.85, 0.14, 1.16, 200e3)),
-        ("gravel".to_string(), l(0.52, 0.15, 1.47, 100e3)),
+        ("gravel".to_string(), l(0.52, 0.15, 1.47, 400e3)),
         ("subsoil".to_string(), l(1.1, 0.16, 2.0, 100e3)),
         ("abutment".to_string(), l(0.0, 0.15, 1.0, 30e6)),
     ])

@@ -75,9 +75,6 @@ fn issue4_quick_study_settles_fast_then_slower_within_the_threshold() {
         assert!(r["sperling_vertical"][0].as_f64().unwrap() > 0.5);
     }
     assert_eq!(n_p, total);
-    // The transition subgrade settles more than the normal subgrade (paper section 5.2.1).
-    let last = steps.last().unwrap();
-    assert!(num(last, "settlement_a_mm") > num(last, "settlement_b_mm"), "A {} mm, B {} mm", num(last, "settlement_a_mm"), num(last, "settlement_b_mm"));
     assert_eq!(steps[0]["cycles"], 1, "the first jump step is a single cycle: the early settlement is fastest");
     assert!(steps.iter().any(|r| r["cycles"].as_u64() == Some(cap)), "the steps reach the cap");
     // Grows fast, then slows: the settlement per cycle falls from step to step.

@@ -229,4 +229,41 @@ mod tests {
         assert!(second < first, "first {first}, second {second}");
         assert!(second <= 3, "second {second}");
     }
+
+    /// Secants reused from an instant whose operator was another (here: the sign of the map's
+    /// coupling flipped, as a support lifting off flips the track's response) make the first
+    /// update overshoot. The update whose residual grows tenfold drops them, and the instant
+    /// converges as without reuse; the largest residual stays bounded.
+    #[test]
+    fn stale_reused_secants_are_dropped() {
+        let n = 8;
+        let (a, b) = problem(n);
+        let stale = a.map(|v| -3.0 * v);
+        let largest = |acc: &mut IqnIls, a: &DMatrix<f64>| -> (usize, f64) {
+            let mut x = DVector::zeros(n);
+            let mut worst: f64 = 0.0;
+            acc.begin();
+            for k in 1..=500 {
+                let xt = a * &x + &b;
+                let r = (&xt - &x).norm();
+                worst = worst.max(r / b.norm());
+                if r <= 1e-10 * xt.norm() {
+                    acc.end();
+                    return (k, worst);
+                }
+                let mut next = DVector::zeros(n);
+                acc.next(x.as_slice(), xt.as_slice(), next.as_mut_slice());
+                x = next;
+            }
+            (usize::MAX, worst)
+        };
+        let mut reused = IqnIls::new(0.5, 4, 1e-12);
+        largest(&mut reused, &stale);
+        let (k, worst) = largest(&mut reused, &a);
+        let (k_fresh, _) = largest(&mut IqnIls::new(0.5, 0, 1e-12), &a);
+        println!("after stale secants: {k} evaluations (fresh {k_fresh}), largest residual {worst:.2} of the load");
+        assert!(reused.old.len() <= 1, "the stale instant's columns were dropped");
+        assert!(k <= k_fresh + 3, "{k} evaluations against {k_fresh} without reuse");
+        assert!(worst < 50.0, "the residual grew to {worst} times the load");
+    }
 }

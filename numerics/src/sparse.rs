@@ -1035,6 +1035,19 @@ mod tests {
         t.build().unwrap()
     }
 
+    /// The entries of `a` as triplets, unknown `i` renumbered `to(i)`.
+    fn triplets_of(a: &Csc, to: &dyn Fn(usize) -> usize) -> Triplets {
+        let n = a.ncols();
+        let mut t = Triplets::new(n);
+        let sym = a.symbolic();
+        for j in 0..n {
+            for p in sym.col_ptr()[j]..sym.col_ptr()[j + 1] {
+                t.add(to(sym.row_idx()[p]), to(j), a.val()[p]);
+            }
+        }
+        t
+    }
+
     #[test]
     fn simplicial_substitutions_equal_faers_solve() {
         for (nx, ny, nz) in [(40, 2, 2), (6, 5, 4)] {
@@ -1065,14 +1078,7 @@ mod tests {
         let natural = stencil(60, 2, 2);
         let n = natural.nrows();
         let scramble: Vec<usize> = (0..n).map(|i| (i * 7919) % n).collect();
-        let mut t = Triplets::new(n);
-        let sym = natural.symbolic();
-        for j in 0..n {
-            for p in sym.col_ptr()[j]..sym.col_ptr()[j + 1] {
-                t.add(scramble[sym.row_idx()[p]], scramble[j], natural.val()[p]);
-            }
-        }
-        let a = t.build().unwrap();
+        let a = triplets_of(&natural, &|i| scramble[i]).build().unwrap();
         let bandwidth = |a: &Csc, position: &dyn Fn(usize) -> usize| {
             let sym = a.symbolic();
             (0..n).flat_map(|j| sym.row_idx()[sym.col_ptr()[j]..sym.col_ptr()[j + 1]].iter().map(move |&i| (i, j))).map(|(i, j)| position(i).abs_diff(position(j))).max().unwrap()
@@ -1136,13 +1142,7 @@ mod tests {
     fn one_pass_loads_equal_the_products() {
         let k = stencil(5, 4, 3);
         let n = k.ncols();
-        let mut kt = Triplets::new(n);
-        let sym = k.symbolic();
-        for j in 0..n {
-            for p in sym.col_ptr()[j]..sym.col_ptr()[j + 1] {
-                kt.add(sym.row_idx()[p], j, k.val()[p]);
-            }
-        }
+        let kt = triplets_of(&k, &|i| i);
         let (mut m, mut c) = (Triplets::new(n), Triplets::new(n));
         for i in 0..n {
             m.add(i, i, 1.0 + (i % 7) as f64);
@@ -1204,13 +1204,7 @@ mod tests {
     fn rayleigh_increment_load_equals_the_general_one() {
         let k = stencil(6, 4, 3);
         let n = k.ncols();
-        let mut kt = Triplets::new(n);
-        let sym = k.symbolic();
-        for j in 0..n {
-            for p in sym.col_ptr()[j]..sym.col_ptr()[j + 1] {
-                kt.add(sym.row_idx()[p], j, k.val()[p]);
-            }
-        }
+        let kt = triplets_of(&k, &|i| i);
         let (mut m, mut rest) = (Triplets::new(n), Triplets::new(n));
         for i in 0..n {
             m.add(i, i, 1.0 + (i % 7) as f64);

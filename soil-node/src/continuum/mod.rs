@@ -908,7 +908,7 @@ mod tests {
         let (u, s, kept) = precision_gap("", 30.0);
         println!("step factor {kept} of {whole} entries: displacement {u:.2e} (whole f32 factor {u0:.2e}), deviator stress {s:.2e} ({s0:.2e})");
         assert!(kept < whole / 2, "the drop keeps {kept} of {whole}");
-        assert!(u <= 1e-5 && s <= 1e-5, "dropped factor: displacement {u:e}, deviator stress {s:e}");
+        assert!(u <= 2.0 * u0 + 1e-7 && s <= 2.0 * s0 + 1e-7, "dropped factor: displacement {u:e} ({u0:e}), deviator stress {s:e} ({s0:e})");
     }
 
     /// Single-precision step solves (`extra` in the section) against double precision: a

@@ -183,20 +183,29 @@ mod tests {
     }
 
     fn iterations(acc: &mut dyn Accelerator, a: &DMatrix<f64>, b: &DVector<f64>) -> (usize, DVector<f64>) {
+        let (k, x, _) = iterations_tracked(acc, a, b);
+        (k, x)
+    }
+
+    /// Evaluations to converge, the fixed point, and the largest residual relative to `b`.
+    fn iterations_tracked(acc: &mut dyn Accelerator, a: &DMatrix<f64>, b: &DVector<f64>) -> (usize, DVector<f64>, f64) {
         let n = b.len();
         let mut x = DVector::zeros(n);
+        let mut worst: f64 = 0.0;
         acc.begin();
         for k in 1..=500 {
             let xt = a * &x + b;
-            if (&xt - &x).norm() <= 1e-10 * xt.norm() {
+            let r = (&xt - &x).norm();
+            worst = worst.max(r / b.norm());
+            if r <= 1e-10 * xt.norm() {
                 acc.end();
-                return (k, xt);
+                return (k, xt, worst);
             }
             let mut next = DVector::zeros(n);
             acc.next(x.as_slice(), xt.as_slice(), next.as_mut_slice());
             x = next;
         }
-        (usize::MAX, x)
+        (usize::MAX, x, worst)
     }
 
     #[test]
@@ -239,28 +248,10 @@ mod tests {
         let n = 8;
         let (a, b) = problem(n);
         let stale = a.map(|v| -3.0 * v);
-        let largest = |acc: &mut IqnIls, a: &DMatrix<f64>| -> (usize, f64) {
-            let mut x = DVector::zeros(n);
-            let mut worst: f64 = 0.0;
-            acc.begin();
-            for k in 1..=500 {
-                let xt = a * &x + &b;
-                let r = (&xt - &x).norm();
-                worst = worst.max(r / b.norm());
-                if r <= 1e-10 * xt.norm() {
-                    acc.end();
-                    return (k, worst);
-                }
-                let mut next = DVector::zeros(n);
-                acc.next(x.as_slice(), xt.as_slice(), next.as_mut_slice());
-                x = next;
-            }
-            (usize::MAX, worst)
-        };
         let mut reused = IqnIls::new(0.5, 4, 1e-12);
-        largest(&mut reused, &stale);
-        let (k, worst) = largest(&mut reused, &a);
-        let (k_fresh, _) = largest(&mut IqnIls::new(0.5, 0, 1e-12), &a);
+        iterations(&mut reused, &stale, &b);
+        let (k, _, worst) = iterations_tracked(&mut reused, &a, &b);
+        let (k_fresh, _) = iterations(&mut IqnIls::new(0.5, 0, 1e-12), &a, &b);
         println!("after stale secants: {k} evaluations (fresh {k_fresh}), largest residual {worst:.2} of the load");
         assert!(reused.old.len() <= 1, "the stale instant's columns were dropped");
         assert!(k <= k_fresh + 3, "{k} evaluations against {k_fresh} without reuse");

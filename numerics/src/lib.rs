@@ -5,3 +5,4 @@ pub mod newmark;
 pub mod ordering;
 pub mod panel_factor;
 pub mod sparse;
+pub mod spring_removal;

@@ -12,6 +12,7 @@ use crate::newmark::{NewmarkCoefficients, NewmarkParameters};
 use crate::envelope::EnvelopeFactor;
 use crate::ordering::reverse_cuthill_mckee;
 use crate::panel_factor::{PanelFactor, Supernode};
+use crate::spring_removal::SpringRemoval;
 
 /// A simplicial factor is solved by its envelope when that holds at most this many times its
 /// entries (zeros within the band cost less than index loads).
@@ -687,8 +688,45 @@ pub struct SparseNewmark {
     /// Factorised on the first static solve.
     k_static: Option<Cholesky>,
     ordering: Option<Vec<usize>>,
+    /// Springs the factors hold but the system does not (`with_removed_springs`).
+    removed: Option<RemovedSprings>,
     rhs: Vec<f64>,
     tmp: Vec<f64>,
+}
+
+/// A spring `k (wᵀu)` (with dashpot `c (wᵀu̇)`) over the DOFs of `weights`.
+#[derive(Debug, Clone)]
+pub struct RemovedSpring {
+    pub weights: Vec<(usize, f64)>,
+    pub stiffness: f64,
+    pub damping: f64,
+}
+
+/// The factors are those of a base system with these springs; solves correct for their
+/// removal ([`SpringRemoval`], built at the first solve that needs it).
+struct RemovedSprings {
+    springs: Vec<RemovedSpring>,
+    /// `K` with the springs, the static factor's matrix.
+    k_base: Csc,
+    effective: Option<SpringRemoval>,
+    statics: Option<SpringRemoval>,
+}
+
+impl RemovedSprings {
+    fn columns(&self) -> Vec<Vec<(usize, f64)>> {
+        self.springs.iter().map(|s| s.weights.clone()).collect()
+    }
+
+    /// `U`'s columns as an `n x r` block.
+    fn dense_columns(&self, n: usize) -> Vec<f64> {
+        let mut y = vec![0.0; n * self.springs.len()];
+        for (j, s) in self.springs.iter().enumerate() {
+            for &(dof, w) in &s.weights {
+                y[j * n + dof] += w;
+            }
+        }
+        y
+    }
 }
 
 impl SparseNewmark {
@@ -714,21 +752,117 @@ impl SparseNewmark {
         ordering: Option<Vec<usize>>,
         kept: Option<KeptFactors>,
     ) -> Result<Self, SparseError> {
-        let coefficients = NewmarkCoefficients::new(parameters, dt);
-        let (m, c, k) = (m.build()?, c.build()?, k.build()?);
-        let k_eff_matrix = linear_combination(&[(&k, 1.0), (&m, coefficients.c0), (&c, coefficients.c1)]);
-        let (k_eff, k_static) = match kept {
-            Some(kept) => (
-                Cholesky::from_values(&k_eff_matrix, "effective stiffness", kept.k_eff_order.as_deref().or(ordering.as_deref()), kept.k_eff)?,
-                kept.k_static.map(|(v, order)| Cholesky::from_values(&k, "static stiffness", order.as_deref().or(ordering.as_deref()), v)).transpose()?,
-            ),
-            None => (Cholesky::with_ordering(&k_eff_matrix, "effective stiffness", ordering.as_deref())?, None),
-        };
-        let n = k.ncols();
-        Ok(SparseNewmark { m, c, k, rayleigh: None, mass_damping: None, coefficients, k_eff, k_eff_matrix, k_static, ordering, rhs: vec![0.0; n], tmp: vec![0.0; n] })
+        Self::with_removed_springs(m, c, k, parameters, dt, ordering, kept, Vec::new())
     }
 
-    /// The factors' values and orderings, to keep for a later setup of the same system.
+    /// [`SparseNewmark::with_kept_factors`] for the system `M, C, K`, whose factors are those
+    /// of the base system `M, C + Σ c w wᵀ, K + Σ k w wᵀ` with the `removed` springs (kept
+    /// values are the base's): a study whose track loses support here and there keeps one
+    /// factorisation. Solves correct for the springs' removal by the Woodbury identity
+    /// ([`crate::spring_removal`]); everything else (history and increment loads) uses the
+    /// system's own matrices.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_removed_springs(
+        m: &Triplets,
+        c: &Triplets,
+        k: &Triplets,
+        parameters: NewmarkParameters,
+        dt: f64,
+        ordering: Option<Vec<usize>>,
+        kept: Option<KeptFactors>,
+        removed: Vec<RemovedSpring>,
+    ) -> Result<Self, SparseError> {
+        let coefficients = NewmarkCoefficients::new(parameters, dt);
+        let (m, c, k) = (m.build()?, c.build()?, k.build()?);
+        let n = k.ncols();
+        let k_eff_matrix = linear_combination(&[(&k, 1.0), (&m, coefficients.c0), (&c, coefficients.c1)]);
+        let removed = (!removed.is_empty())
+            .then(|| -> Result<RemovedSprings, SparseError> {
+                let mut ks = Triplets::new(n);
+                for s in &removed {
+                    for &(a, wa) in &s.weights {
+                        for &(b, wb) in &s.weights {
+                            ks.add(a, b, s.stiffness * wa * wb);
+                        }
+                    }
+                }
+                let k_base = linear_combination(&[(&k, 1.0), (&ks.build()?, 1.0)]);
+                Ok(RemovedSprings { springs: removed, k_base, effective: None, statics: None })
+            })
+            .transpose()?;
+        // The base's effective stiffness: the springs' share is `(k + c1 c) w wᵀ`.
+        let base_effective = removed.as_ref().map(|r| {
+            let mut t = Triplets::new(n);
+            for s in &r.springs {
+                for &(a, wa) in &s.weights {
+                    for &(b, wb) in &s.weights {
+                        t.add(a, b, (s.stiffness + coefficients.c1 * s.damping) * wa * wb);
+                    }
+                }
+            }
+            t.build().map(|t| linear_combination(&[(&k_eff_matrix, 1.0), (&t, 1.0)]))
+        });
+        let base_effective = base_effective.transpose()?;
+        let factor_matrix = base_effective.as_ref().unwrap_or(&k_eff_matrix);
+        let static_matrix = removed.as_ref().map_or(&k, |r| &r.k_base);
+        let (k_eff, k_static) = match kept {
+            Some(kept) => (
+                Cholesky::from_values(factor_matrix, "effective stiffness", kept.k_eff_order.as_deref().or(ordering.as_deref()), kept.k_eff)?,
+                kept.k_static.map(|(v, order)| Cholesky::from_values(static_matrix, "static stiffness", order.as_deref().or(ordering.as_deref()), v)).transpose()?,
+            ),
+            None => (Cholesky::with_ordering(factor_matrix, "effective stiffness", ordering.as_deref())?, None),
+        };
+        Ok(SparseNewmark { m, c, k, rayleigh: None, mass_damping: None, coefficients, k_eff, k_eff_matrix, k_static, ordering, removed, rhs: vec![0.0; n], tmp: vec![0.0; n] })
+    }
+
+    /// Springs removed from the factorised base system.
+    pub fn removed_springs(&self) -> &[RemovedSpring] {
+        self.removed.as_ref().map_or(&[], |r| &r.springs)
+    }
+
+    /// Set the effective stiffness's correction for the removed springs from `Y = K_eff,b⁻¹ U`
+    /// (`n x r` column-major, `U`'s columns the springs' weights), when the caller has it
+    /// (the interface condensation's columns); else the first step solve computes it.
+    pub fn set_effective_spring_removal(&mut self, y: &[f64]) -> Result<(), SparseError> {
+        let n = self.dofs();
+        let c1 = self.coefficients.c1;
+        let Some(r) = &mut self.removed else { return Ok(()) };
+        let d: Vec<f64> = r.springs.iter().map(|s| s.stiffness + c1 * s.damping).collect();
+        r.effective = Some(SpringRemoval::new(n, r.columns(), &d, y)?);
+        Ok(())
+    }
+
+    /// Build the effective stiffness's correction if it is due: `Y` by a block solve with the
+    /// f64 factor, or column by column with a rounded one (kept in f32 only).
+    fn ensure_effective_removal(&mut self) {
+        let n = self.dofs();
+        let Some(r) = &self.removed else { return };
+        if r.effective.is_some() {
+            return;
+        }
+        let cols = r.springs.len();
+        let mut y = r.dense_columns(n);
+        if self.k_eff.values.is_empty() {
+            for col in y.chunks_exact_mut(n) {
+                self.k_eff.solve_in_place(col);
+            }
+        } else {
+            self.k_eff.solve_columns_in_place(&mut y, cols);
+        }
+        self.set_effective_spring_removal(&y).expect("the removed springs leave a positive definite step matrix");
+    }
+
+    /// `K_eff⁻¹ b` of the system (the base's factor, corrected for removed springs).
+    fn solve_effective_system(&mut self, b: &mut [f64]) {
+        self.ensure_effective_removal();
+        self.k_eff.solve_in_place(b);
+        if let Some(c) = self.removed.as_ref().and_then(|r| r.effective.as_ref()) {
+            c.correct(b);
+        }
+    }
+
+    /// The factors' values and orderings, to keep for a later setup of the same system (of the
+    /// base system, when springs were removed).
     pub fn kept_factors(&self) -> KeptFactors {
         KeptFactors {
             k_eff: self.k_eff.values(),
@@ -740,13 +874,14 @@ impl SparseNewmark {
     /// Factorise the static stiffness now rather than at the first static solve.
     pub fn factorise_static(&mut self) -> Result<(), SparseError> {
         if self.k_static.is_none() {
-            self.k_static = Some(Cholesky::with_ordering(&self.k, "static stiffness", self.ordering.as_deref())?);
+            let matrix = self.removed.as_ref().map_or(&self.k, |r| &r.k_base);
+            self.k_static = Some(Cholesky::with_ordering(matrix, "static stiffness", self.ordering.as_deref())?);
         }
         Ok(())
     }
 
     pub fn dofs(&self) -> usize {
-        self.rhs.len()
+        self.k.ncols()
     }
 
     pub fn coefficients(&self) -> &NewmarkCoefficients {
@@ -755,7 +890,7 @@ impl SparseNewmark {
 
     /// Overwrite `b` with `K_eff⁻¹ b` (the factorised step matrix).
     pub fn solve_effective(&mut self, b: &mut [f64]) {
-        self.k_eff.solve_in_place(b);
+        self.solve_effective_system(b);
     }
 
     /// Step solves with the effective-stiffness factor rounded to f32
@@ -798,8 +933,20 @@ impl SparseNewmark {
     /// start commits.
     pub fn static_solve(&mut self, f: &[f64], s: &mut State) -> Result<(), SparseError> {
         self.factorise_static()?;
+        let n = self.dofs();
+        let factor = self.k_static.as_mut().expect("just built");
+        if let Some(r) = self.removed.as_mut().filter(|r| r.statics.is_none()) {
+            // The static factor is kept in f64: one block solve.
+            let mut y = r.dense_columns(n);
+            factor.solve_columns_in_place(&mut y, r.springs.len());
+            let d: Vec<f64> = r.springs.iter().map(|s| s.stiffness).collect();
+            r.statics = Some(SpringRemoval::new(n, r.columns(), &d, &y)?);
+        }
         s.u.copy_from_slice(f);
-        self.k_static.as_mut().expect("just built").solve_in_place(&mut s.u);
+        factor.solve_in_place(&mut s.u);
+        if let Some(c) = self.removed.as_ref().and_then(|r| r.statics.as_ref()) {
+            c.correct(&mut s.u);
+        }
         s.v.iter_mut().for_each(|v| *v = 0.0);
         s.a.iter_mut().for_each(|a| *a = 0.0);
         Ok(())
@@ -901,6 +1048,25 @@ impl SparseNewmark {
         out
     }
 
+    /// [`SparseNewmark::increment_loads_of_displacements`] of the base system, with the
+    /// removed springs: `-K` and `C` gain `-k w wᵀ` and `c w wᵀ`.
+    pub fn base_increment_loads_of_displacements(&self, u: &[f64], cols: usize) -> Vec<f64> {
+        let mut out = self.increment_loads_of_displacements(u, cols);
+        let n = self.dofs();
+        let k = self.coefficients;
+        let (v_u, a_u) = k.update(0.0, 0.0, 0.0, 1.0);
+        for s in self.removed_springs() {
+            let scale = (k.c4 * v_u + k.c5 * a_u) * s.damping - s.stiffness;
+            for (o, x) in out.chunks_exact_mut(n).zip(u.chunks_exact(n)) {
+                let t: f64 = s.weights.iter().map(|&(dof, w)| w * x[dof]).sum();
+                for &(dof, w) in &s.weights {
+                    o[dof] += scale * w * t;
+                }
+            }
+        }
+        out
+    }
+
     /// Declare `C = alpha M + beta K + C_r` (`rest` = `C_r`): the increment load then passes
     /// over `K`'s pattern once (with u32 indices) instead of over `K` and `C`, which is what
     /// bounds it (one pass of the default soil's 3.6-million-entry matrices takes about 3 ms).
@@ -952,6 +1118,25 @@ impl SparseNewmark {
     /// Overwrite the `n x cols` column-major block `b` with `K_eff⁻¹ b` (one pass over the
     /// factor for all columns).
     pub fn solve_effective_columns(&mut self, b: &mut [f64], cols: usize) {
+        self.ensure_effective_removal();
+        self.k_eff.solve_columns_in_place(b, cols);
+        if let Some(c) = self.removed.as_ref().and_then(|r| r.effective.as_ref()) {
+            c.correct_columns(b, cols);
+        }
+    }
+
+    /// Turn the block `b` of base solves (`K_eff,b⁻¹ x`, [`SparseNewmark::solve_base_effective_columns`])
+    /// into the system's (`K_eff⁻¹ x`); nothing to do without removed springs.
+    pub fn correct_effective_columns(&mut self, b: &mut [f64], cols: usize) {
+        self.ensure_effective_removal();
+        if let Some(c) = self.removed.as_ref().and_then(|r| r.effective.as_ref()) {
+            c.correct_columns(b, cols);
+        }
+    }
+
+    /// [`SparseNewmark::solve_effective_columns`] with the base system's factor alone (no
+    /// correction for removed springs): what a kept setup holds.
+    pub fn solve_base_effective_columns(&mut self, b: &mut [f64], cols: usize) {
         self.k_eff.solve_columns_in_place(b, cols);
     }
 
@@ -982,14 +1167,14 @@ impl SparseNewmark {
             }
             return self.solve_increment(rhs, s0, s1);
         }
-        self.k_eff.solve_in_place(&mut rhs);
+        self.solve_effective_system(&mut rhs);
         s1.u.copy_from_slice(&rhs);
         self.finish_step(rhs, s0, s1);
     }
 
     /// `K_eff (u1 - u0) = rhs`.
     fn solve_increment(&mut self, mut rhs: Vec<f64>, s0: &State, s1: &mut State) {
-        self.k_eff.solve_in_place(&mut rhs);
+        self.solve_effective_system(&mut rhs);
         for ((u1, u0), d) in s1.u.iter_mut().zip(&s0.u).zip(&rhs) {
             *u1 = u0 + d;
         }
@@ -1261,6 +1446,79 @@ mod tests {
             assert!((s.u[i] - d.u[i]).abs() < 1e-12 * d.u.amax());
             assert!((s.v[i] - d.v[i]).abs() < 1e-10 * d.v.amax());
         }
+    }
+
+    /// A system factorised with extra springs, which it then removes (Woodbury), steps, sets
+    /// up its static equilibrium, and forms the base's increment loads as the system built
+    /// without (or with) those springs does.
+    #[test]
+    fn removed_springs_step_as_the_system_without_them() {
+        let n = 40;
+        let springs = vec![
+            RemovedSpring { weights: vec![(7, 0.6), (8, 0.4)], stiffness: 3e5, damping: 40.0 },
+            RemovedSpring { weights: vec![(20, 1.0)], stiffness: 1e5, damping: 0.0 },
+        ];
+        let assemble = |with: bool| {
+            let (mut m, mut c, mut k) = (Triplets::new(n), Triplets::new(n), Triplets::new(n));
+            for i in 0..n {
+                m.add(i, i, 1.0 + 0.1 * i as f64);
+                k.add_spring(i, if i + 1 < n { Some(i + 1) } else { None }, 1e4 * (1.0 + (i % 3) as f64));
+                c.add_spring(i, if i + 1 < n { Some(i + 1) } else { None }, 10.0);
+            }
+            if with {
+                for s in &springs {
+                    for &(a, wa) in &s.weights {
+                        for &(b, wb) in &s.weights {
+                            k.add(a, b, s.stiffness * wa * wb);
+                            c.add(a, b, s.damping * wa * wb);
+                        }
+                    }
+                }
+            }
+            (m, c, k)
+        };
+        let dt = 1e-3;
+        let p = NewmarkParameters::default();
+        let (m, c, k) = assemble(false);
+        let mut direct = SparseNewmark::new(&m, &c, &k, p, dt).unwrap();
+        let mut removed = SparseNewmark::with_removed_springs(&m, &c, &k, p, dt, None, None, springs.clone()).unwrap();
+        let (mb, cb, kb) = assemble(true);
+        let base = SparseNewmark::new(&mb, &cb, &kb, p, dt).unwrap();
+        let close = |a: &[f64], b: &[f64], tol: f64, what: &str| {
+            let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let err = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            assert!(err <= tol * scale, "{what}: {err:e} of {scale:e}");
+        };
+        // Static equilibrium.
+        let f: Vec<f64> = (0..n).map(|i| 1e3 * (i as f64 * 0.3).cos()).collect();
+        let (mut a, mut b) = (State::zeros(n), State::zeros(n));
+        direct.static_solve(&f, &mut a).unwrap();
+        removed.static_solve(&f, &mut b).unwrap();
+        close(&b.u, &a.u, 1e-11, "static equilibrium");
+        // Steps, through both the history and the increment form.
+        let (mut na, mut nb) = (State::zeros(n), State::zeros(n));
+        for step in 1..40 {
+            let f: Vec<f64> = (0..n).map(|i| 1e3 * ((step + i) as f64).sin()).collect();
+            direct.step(&a, &f, &mut na);
+            if step % 2 == 0 {
+                removed.step(&b, &f, &mut nb);
+            } else {
+                let mut r = vec![0.0; n];
+                removed.add_increment_load(&b, &mut r);
+                removed.advance_with_increment_load(dt, &b, Some(&r), &f, &mut nb).unwrap();
+            }
+            std::mem::swap(&mut a, &mut na);
+            std::mem::swap(&mut b, &mut nb);
+        }
+        close(&b.u, &a.u, 1e-10, "displacement after 39 steps");
+        close(&b.v, &a.v, 1e-9, "velocity after 39 steps");
+        // Block solves, and the base's increment loads of displacements.
+        let mut x: Vec<f64> = (0..2 * n).map(|i| (i as f64 * 0.7).sin()).collect();
+        let mut y = x.clone();
+        direct.solve_effective_columns(&mut x, 2);
+        removed.solve_effective_columns(&mut y, 2);
+        close(&y, &x, 1e-11, "block solve");
+        close(&removed.base_increment_loads_of_displacements(&x, 2), &base.increment_loads_of_displacements(&x, 2), 1e-12, "base increment loads");
     }
 
     #[test]

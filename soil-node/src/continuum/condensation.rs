@@ -25,7 +25,7 @@
 //! interface node.
 
 use tttz_numerics::newmark::NewmarkCoefficients;
-use tttz_numerics::sparse::{SparseNewmark, State};
+use tttz_numerics::sparse::{SparseError, SparseNewmark, State};
 
 use super::SupportCoupling;
 
@@ -135,14 +135,20 @@ impl Condensation {
         20 * n * Self::interface_nodes(supports).len()
     }
 
-    pub fn new(newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> (Self, InterfaceResponse) {
+    /// `W`: each support point's (column of `Z_E`, weight) pairs.
+    fn interface_weights(supports: &[SupportCoupling], nodes: &[usize]) -> Vec<Vec<(usize, f64)>> {
+        let column_of = |node: usize| nodes.binary_search(&node).ok();
+        supports.iter().map(|p| p.weights.iter().filter_map(|&(node, wt)| column_of(node).filter(|_| wt != 0.0).map(|c| (c, wt))).collect()).collect()
+    }
+
+    /// The condensation of the factorised base system (without the correction for removed
+    /// springs, [`SparseNewmark::with_removed_springs`]): what a kept setup holds, the same
+    /// for every set of voids.
+    pub fn base_parts(newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> CondensationParts {
         let n = newmark.dofs();
-        let m = supports.len();
         let nodes = Self::interface_nodes(supports);
         let ne = nodes.len();
-        let column_of = |node: usize| nodes.binary_search(&node).ok();
-        let w: Vec<Vec<(usize, f64)>> =
-            supports.iter().map(|p| p.weights.iter().filter_map(|&(node, wt)| column_of(node).filter(|_| wt != 0.0).map(|c| (c, wt))).collect()).collect();
+        let w = Self::interface_weights(supports, &nodes);
         let clock = std::time::Instant::now();
         let mut z = vec![0.0; n * ne];
         for first in (0..ne).step_by(BLOCK) {
@@ -151,35 +157,73 @@ impl Condensation {
             for (j, &node) in nodes[first..first + cols].iter().enumerate() {
                 block[j * n + 3 * node + 2] = 1.0;
             }
-            newmark.solve_effective_columns(block, cols);
+            newmark.solve_base_effective_columns(block, cols);
         }
-        tracing::info!(seconds = clock.elapsed().as_secs_f64(), columns = ne, points = m, "soil interface columns solved");
-        // E Z_E (ne x ne), then S = W (E Z_E) Wᵀ.
+        tracing::info!(seconds = clock.elapsed().as_secs_f64(), columns = ne, points = supports.len(), "soil interface columns solved");
+        let rz = newmark.base_increment_loads_of_displacements(&z, ne);
+        let (s, g) = Self::responses(&w, &nodes, &z, &rz, n);
+        tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil interface response of the next step");
+        let (dv_du, da_du) = newmark.coefficients().update(0.0, 0.0, 0.0, 1.0);
+        CondensationParts { n, w, z: z.iter().map(|&v| v as f32).collect(), s, g, dv_du, da_du }
+    }
+
+    /// `S = W (E Z_E) Wᵀ` and `G = W (E Z_E + Z_Eᵀ R) Wᵀ` (module doc) from `Z_E` and `R`, the
+    /// increment loads of the states its columns make.
+    fn responses(w: &[Vec<(usize, f64)>], nodes: &[usize], z: &[f64], rz: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+        let ne = nodes.len();
         let mut ez = vec![0.0; ne * ne];
         for c in 0..ne {
             for (r, &node) in nodes.iter().enumerate() {
                 ez[c * ne + r] = z[c * n + 3 * node + 2];
             }
         }
-        let s = congruence(&w, &ez, ne);
-        // G = W (E Z_E + Z_Eᵀ R) Wᵀ, R's columns the increment loads of the states Z_E's
-        // columns make (module doc).
-        let k = *newmark.coefficients();
-        let (dv_du, da_du) = k.update(0.0, 0.0, 0.0, 1.0);
-        let rz = newmark.increment_loads_of_displacements(&z, ne);
+        let s = congruence(w, &ez, ne);
         let mut zr = faer::Mat::<f64>::zeros(ne, ne);
-        let zm = faer::MatRef::from_column_major_slice(&z, n, ne);
-        let rm = faer::MatRef::from_column_major_slice(&rz, n, ne);
+        let zm = faer::MatRef::from_column_major_slice(z, n, ne);
+        let rm = faer::MatRef::from_column_major_slice(rz, n, ne);
         faer::linalg::matmul::matmul(zr.as_mut(), faer::Accum::Replace, zm.transpose(), rm, 1.0, faer::Par::rayon(0));
-        drop(rz);
         let ge: Vec<f64> = (0..ne * ne).map(|i| ez[i] + zr[(i % ne, i / ne)]).collect();
-        let g = congruence(&w, &ge, ne);
-        tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil interface response of the next step");
-        let z = z.iter().map(|&v| v as f32).collect();
-        (
-            Condensation { n, m, w, z, zr: vec![0.0; ne], r: vec![0.0; n], valid: false },
-            InterfaceResponse { m, s, g, dv_du, da_du, prepared: None },
-        )
+        (s, congruence(w, &ge, ne))
+    }
+
+    /// The system's condensation from the base's parts: as they are when no springs were
+    /// removed; else `Z_E` corrected by the Woodbury identity, whose `Y = K_eff,b⁻¹ U` is made
+    /// of `Z_E`'s columns (each removed spring's weights over the interface nodes), and `S`,
+    /// `G` formed anew (about 1 s on the default mesh against 10 s for a new setup). None if
+    /// the parts do not fit.
+    pub fn of_system(p: CondensationParts, newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> Result<Option<(Self, InterfaceResponse)>, SparseError> {
+        let n = newmark.dofs();
+        if newmark.removed_springs().is_empty() {
+            return Ok(Self::from_parts(p, n, supports));
+        }
+        let nodes = Self::interface_nodes(supports);
+        let ne = nodes.len();
+        if p.n != n || p.w.len() != supports.len() || p.z.len() != n * ne {
+            return Ok(None);
+        }
+        let clock = std::time::Instant::now();
+        let mut z: Vec<f64> = p.z.iter().map(|&v| v as f64).collect();
+        let removed = newmark.removed_springs();
+        let mut y = vec![0.0; n * removed.len()];
+        for (j, spring) in removed.iter().enumerate() {
+            for &(dof, wt) in &spring.weights {
+                let column = (dof % 3 == 2).then(|| nodes.binary_search(&(dof / 3)).ok()).flatten();
+                let Some(c) = column else { return Ok(None) };
+                for (yi, zi) in y[j * n..(j + 1) * n].iter_mut().zip(&z[c * n..(c + 1) * n]) {
+                    *yi += wt * zi;
+                }
+            }
+        }
+        newmark.set_effective_spring_removal(&y)?;
+        drop(y);
+        newmark.correct_effective_columns(&mut z, ne);
+        let rz = newmark.increment_loads_of_displacements(&z, ne);
+        let (s, g) = Self::responses(&p.w, &nodes, &z, &rz, n);
+        tracing::info!(seconds = clock.elapsed().as_secs_f64(), removed = newmark.removed_springs().len(), "soil interface corrected for the voids");
+        Ok(Some((
+            Condensation { n, m: supports.len(), w: p.w, z: z.iter().map(|&v| v as f32).collect(), zr: vec![0.0; ne], r: vec![0.0; n], valid: false },
+            InterfaceResponse { m: supports.len(), s, g, dv_du: p.dv_du, da_du: p.da_du, prepared: None },
+        )))
     }
 
     /// Its parts, to keep.

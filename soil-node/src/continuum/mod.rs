@@ -28,7 +28,7 @@ use tttz_node::{Solver, SolverError};
 use tttz_numerics::hex8;
 use tttz_numerics::newmark::NewmarkParameters;
 use tttz_numerics::ordering::nested_dissection;
-use tttz_numerics::sparse::{Precision, SparseNewmark, State, Triplets};
+use tttz_numerics::sparse::{Precision, RemovedSpring, SparseNewmark, State, Triplets};
 use tttz_protocol::ports::*;
 use tttz_protocol::{Cells, NodeInfo, PortSpec, Role, Setup};
 
@@ -199,6 +199,22 @@ impl Default for ContinuumSection {
     }
 }
 
+/// The support areas of the base system, whose factors and condensation a study keeps: a
+/// void (area 0) counts with the area of the nearest supported point on its line along the
+/// track (same `y`; the track's support areas are uniform along a line), so the voids of
+/// every passage are springs removed from one base. A line without support stays at 0.
+pub fn base_areas(points: &[[f64; 3]], areas: &[f64]) -> Vec<f64> {
+    (0..areas.len())
+        .map(|i| {
+            if areas[i] != 0.0 {
+                return areas[i];
+            }
+            let same_line = |j: &usize| areas[*j] != 0.0 && (points[*j][1] - points[i][1]).abs() < 1e-9;
+            (0..areas.len()).filter(same_line).min_by(|&a, &b| (points[a][0] - points[i][0]).abs().total_cmp(&(points[b][0] - points[i][0]).abs())).map_or(0.0, |j| areas[j])
+        })
+        .collect()
+}
+
 pub struct SupportCoupling {
     pub weights: [(usize, f64); 4],
     pub k: f64,
@@ -334,6 +350,8 @@ impl Continuum {
             .ok_or_else(|| SolverError::config("soil.model", "the continuum soil needs a track node with support points"))?;
         let support = SupportInterface::parse(&setup.interfaces)?;
         let (ks, cs) = (support.support_stiffness_per_area, support.support_damping_per_area);
+        let base_areas = base_areas(&port.points, &port.areas);
+        let mut removed = Vec::new();
         let mut supports = Vec::with_capacity(port.len);
         let (mut mesh_points, mut outside) = (Vec::new(), Vec::new());
         for (i, p) in port.points.iter().enumerate() {
@@ -355,6 +373,11 @@ impl Continuum {
                     c_rest.add(3 * a + 2, 3 * b + 2, (cp - s.rayleigh_beta * kp) * wa * wb);
                 }
             }
+            if port.areas[i] == 0.0 && ks * base_areas[i] > 0.0 {
+                // A void: the base system has its spring, the system does not.
+                let weights = weights.iter().filter(|w| w.1 != 0.0).map(|&(a, wa)| (3 * a + 2, wa)).collect();
+                removed.push(RemovedSpring { weights, stiffness: ks * base_areas[i], damping: cs * base_areas[i] });
+            }
             supports.push(SupportCoupling { weights, k: kp, c: cp });
         }
         let ordering = match s.ordering {
@@ -365,7 +388,7 @@ impl Continuum {
             Ordering::MinimumDegree => None,
         };
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil assembled");
-        let key = setup_cache::key(setup);
+        let key = setup_cache::key(setup, &base_areas);
         let kept = s.setup_cache.as_deref().and_then(|dir| setup_cache::load(dir, key));
         if kept.is_some() {
             tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil setup cache read");
@@ -378,39 +401,41 @@ impl Continuum {
             }
         }
         let soil_error = |e| SolverError::Model(format!("soil: {e}"));
-        let (mut newmark, condensation, response) = match kept {
+        // The factors and the condensation are the base system's (every void supported), the
+        // same for all voids of a study; the voids are removed by a low-rank correction.
+        let voids = removed.len();
+        let (mut newmark, base_condensation) = match kept {
             Some(kept) => {
-                let newmark = SparseNewmark::with_kept_factors(&m, &c, &k, s.newmark, setup.dt, ordering, Some(kept.factors)).map_err(soil_error)?;
-                let (condensation, response) = match kept.condensation.filter(|_| condense).and_then(|p| Condensation::from_parts(p, n, &supports)) {
-                    Some((c, r)) => (Some(c), Some(r)),
-                    None => (None, None),
-                };
-                tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil setup read from the cache");
-                (newmark, condensation, response)
+                let newmark = SparseNewmark::with_removed_springs(&m, &c, &k, s.newmark, setup.dt, ordering, Some(kept.factors), removed).map_err(soil_error)?;
+                tracing::info!(seconds = clock.elapsed().as_secs_f64(), voids, "soil setup read from the cache");
+                (newmark, kept.condensation.filter(|_| condense))
             }
             None => {
-                let mut newmark = SparseNewmark::with_ordering(&m, &c, &k, s.newmark, setup.dt, ordering).map_err(soil_error)?;
+                let mut newmark = SparseNewmark::with_removed_springs(&m, &c, &k, s.newmark, setup.dt, ordering, None, removed).map_err(soil_error)?;
                 tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil factorised");
-                let (condensation, response) = if condense {
-                    let (c, r) = Condensation::new(&mut newmark, &supports);
-                    (Some(c), Some(r))
-                } else {
-                    (None, None)
-                };
+                let parts = condense.then(|| Condensation::base_parts(&mut newmark, &supports));
                 if let Some(dir) = &s.setup_cache {
                     // The study's passages all start from a static equilibrium: factorise it
                     // now, to keep it.
                     newmark.factorise_static().map_err(soil_error)?;
                     newmark.set_single_precision_steps(s.step_precision == Precision::Single);
-                    let parts = condensation.as_ref().zip(response.as_ref()).map(|(c, r)| c.parts(r));
-                    let kept = setup_cache::KeptSetup { key, factors: newmark.kept_factors(), condensation: parts };
-                    if let Err(e) = setup_cache::store(dir, kept) {
+                    let mut kept = setup_cache::KeptSetup { key, factors: newmark.kept_factors(), condensation: parts };
+                    if let Err(e) = setup_cache::store(dir, &mut kept) {
                         tracing::warn!("soil: could not keep the setup in {}: {e}", dir.display());
                     }
                     tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil setup kept");
+                    (newmark, kept.condensation)
+                } else {
+                    (newmark, parts)
                 }
-                (newmark, condensation, response)
             }
+        };
+        let (condensation, response) = match base_condensation {
+            Some(parts) => match Condensation::of_system(parts, &mut newmark, &supports).map_err(soil_error)? {
+                Some((c, r)) => (Some(c), Some(r)),
+                None => (None, None),
+            },
+            None => (None, None),
         };
         newmark.set_rayleigh_damping(s.rayleigh_alpha, s.rayleigh_beta, &c_rest).map_err(soil_error)?;
         newmark.set_single_precision_steps(s.step_precision == Precision::Single);
@@ -1045,40 +1070,73 @@ mod tests {
     }
 
     /// A soil set up from the kept setup of an earlier run gives that run's results to the
-    /// bit, and another set of support areas (voids) is set up anew and replaces the file.
+    /// bit. A void (a support point of area 0) reads the same kept setup, and its soil, with
+    /// the void's spring removed by the low-rank correction, equals a soil set up directly
+    /// without that point (static start and steps; kept setup or fresh, f64 steps).
     #[test]
     fn kept_setup_gives_the_same_soil() {
         let dir = std::env::temp_dir().join(format!("tttz-soil-setup-test-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        let points = vec![[3.0, -1.2, 0.0], [3.3, 0.0, 0.0], [4.1, 1.2, 0.0], [5.0, 0.4, 0.0]];
+        // Two lines of support points along the track, as the track's baseplate has.
+        let points: Vec<[f64; 3]> = (0..6).flat_map(|i| [-0.6, 0.6].map(|y| [2.5 + 0.63 * i as f64, y, 0.0])).collect();
         let np = points.len();
-        let make = |areas: Vec<f64>| {
-            let section = format!("setup_cache = {:?}\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n", dir.display().to_string());
-            Continuum::new(&setup(&section, points.clone(), areas)).unwrap()
+        let make = |points: Vec<[f64; 3]>, areas: Vec<f64>, cache: bool| {
+            let cache = if cache { format!("setup_cache = {:?}\n", dir.display().to_string()) } else { String::new() };
+            let section = format!("{cache}step_precision = \"double\"\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
+            Continuum::new(&setup(&section, points, areas)).unwrap()
         };
         let files = || std::fs::read_dir(&dir).map(|d| d.flatten().map(|e| e.file_name().into_string().unwrap()).collect::<Vec<_>>()).unwrap_or_default();
-        let run = |soil: &mut Continuum| -> Vec<f64> {
-            let ne = soil.mesh.elements.len();
-            let mut all = Vec::new();
+        // Interface displacements at the points `keep` (port order), and the stresses and the
+        // soil's displacements, over a static start and three steps.
+        let run = |soil: &mut Continuum, keep: &[usize]| -> (Vec<f64>, Vec<f64>) {
+            let (n, ne) = (keep.len(), soil.mesh.elements.len());
+            let (mut interface, mut rest) = (Vec::new(), Vec::new());
             for step in 0..4 {
-                let input: Vec<f64> = (0..2 * np).map(|i| if i < np { 1e-3 * (1.0 + 0.1 * (step * np + i) as f64) } else { 0.0 }).collect();
-                let mut out = vec![0.0; 2 * np + ne];
+                let mut input = vec![0.0; 2 * n];
+                for (j, &i) in keep.iter().enumerate() {
+                    input[j] = 1e-3 * (1.0 + 0.1 * (step * np + i) as f64);
+                }
+                let mut out = vec![0.0; 2 * n + ne];
                 soil.trial(step as f64 * 1e-3, if step == 0 { 0.0 } else { 1e-3 }, &input, &mut out).unwrap();
                 soil.commit().unwrap();
-                all.extend(out);
+                interface.push(out[..n].to_vec());
+                rest.extend(&out[2 * n..]);
             }
-            all.extend(&soil.current_state().unwrap().u);
-            all
+            rest.extend(&soil.current_state().unwrap().u);
+            (interface.concat(), rest)
         };
-        let first = run(&mut make(vec![0.5; np]));
+        let every: Vec<usize> = (0..np).collect();
+        let first = run(&mut make(points.clone(), vec![0.3; np], true), &every);
         let kept = files();
         assert_eq!(kept.len(), 1, "one kept setup: {kept:?}");
-        let second = run(&mut make(vec![0.5; np]));
+        let second = run(&mut make(points.clone(), vec![0.3; np], true), &every);
         assert!(first == second, "the soil from the kept setup differs");
         assert_eq!(files(), kept, "the same setup is read, not written again");
-        let _ = run(&mut make(vec![0.5, 0.0, 0.5, 0.5]));
-        let now = files();
-        assert!(now.len() == 1 && now != kept, "a void makes another setup, which replaces the last: {now:?}");
+        // Point 5 is a void: against the soil without that point.
+        let void = 5;
+        let others: Vec<usize> = (0..np).filter(|&i| i != void).collect();
+        let mut areas = vec![0.3; np];
+        areas[void] = 0.0;
+        let without: Vec<[f64; 3]> = others.iter().map(|&i| points[i]).collect();
+        let (direct_interface, direct_rest) = run(&mut make(without, vec![0.3; np - 1], false), &others);
+        let close = |a: &[f64], b: &[f64], what: &str| {
+            let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let err = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            assert!(a.len() == b.len() && err <= 1e-6 * scale, "{what}: {err:e} of {scale:e}");
+            err / scale
+        };
+        let supported = |interface: &[f64]| -> Vec<f64> { interface.chunks(np).flat_map(|step| others.iter().map(|&i| step[i])).collect() };
+        for cached in [true, false] {
+            let (interface, rest) = run(&mut make(points.clone(), areas.clone(), cached), &every);
+            let e1 = close(&supported(&interface), &direct_interface, "interface displacements");
+            let e2 = close(&rest, &direct_rest, "stresses and displacements");
+            println!("void removed (kept setup {cached}): interface {e1:.1e}, stresses and displacements {e2:.1e} of the direct soil's");
+        }
+        // The void matters: the soil with it supported differs by far more.
+        let scale = direct_rest.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let supported_err = first.1.iter().zip(&direct_rest).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(supported_err > 1e-2 * scale, "the void changes the soil: {supported_err:e} of {scale:e}");
+        assert_eq!(files(), kept, "a void reads the same kept setup");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

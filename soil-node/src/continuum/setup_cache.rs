@@ -1,8 +1,9 @@
 //! The soil's setup kept between the passages of a study: the factors of the effective and
 //! static stiffness and the interface condensation. They depend only on the soil section, the
-//! interface springs, the soil step and the track's support points and areas (the voids), so a
-//! study computes them once per set of voids instead of once per passage (about 10 s each on
-//! the default mesh). `[soil] setup_cache` names the folder; the study sets it to
+//! interface springs, the soil step and the track's support points and areas. They are those of
+//! the base system, whose voids are supported ([`super::base_areas`]; the voids are a low-rank
+//! correction, [`tttz_numerics::spring_removal`]), so a study computes them once instead of
+//! once per passage or per set of voids (about 10 s each on the default mesh). `[soil] setup_cache` names the folder; the study sets it to
 //! `state/soil-setup` in its output folder and removes it when it completes. One file is kept,
 //! the last setup's: about 0.5 GB for the default mesh.
 
@@ -11,12 +12,13 @@ use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 use tttz_numerics::sparse::{FactorValues, KeptFactors};
+use tttz_protocol::ports::TRACK_INTERFACE_DISPLACEMENT;
 use tttz_protocol::Setup;
 
 use super::condensation::CondensationParts;
 
 /// Bumped when what is kept changes.
-pub const FORMAT: u32 = 2;
+pub const FORMAT: u32 = 3;
 
 /// What is kept: the factors, and the condensation's parts (its `Z_E` travels apart, raw).
 pub struct KeptSetup {
@@ -41,12 +43,15 @@ struct Header {
 
 /// What the kept setup depends on: the node's version and its whole setup but the partners'
 /// time steps.
-pub fn key(setup: &Setup) -> u64 {
+/// The track's support areas count as `support_areas`, the base system's (voids supported,
+/// [`super::base_areas`]), so that all voids of a study share one kept setup.
+pub fn key(setup: &Setup, support_areas: &[f64]) -> u64 {
     let mut h = std::collections::hash_map::DefaultHasher::new();
     (FORMAT, env!("CARGO_PKG_VERSION"), &setup.model, &setup.section, &setup.interfaces, setup.dt.to_bits()).hash(&mut h);
     for port in &setup.upstream {
         port.name.hash(&mut h);
-        port.points.iter().flatten().chain(&port.areas).for_each(|v| v.to_bits().hash(&mut h));
+        let areas = if port.name == TRACK_INTERFACE_DISPLACEMENT { support_areas } else { &port.areas };
+        port.points.iter().flatten().chain(areas).for_each(|v| v.to_bits().hash(&mut h));
     }
     h.finish()
 }
@@ -112,34 +117,50 @@ pub fn load(dir: &Path, key: u64) -> Option<KeptSetup> {
     Some(KeptSetup { key, factors: KeptFactors { k_eff, k_eff_order: header.k_eff_order, k_static }, condensation })
 }
 
-/// Keep `setup` (written to a temporary name, then renamed), and remove the others.
-pub fn store(dir: &Path, mut setup: KeptSetup) -> std::io::Result<()> {
+/// Keep `setup` (written to a temporary name, then renamed), and remove the others; `setup`
+/// is left as it was.
+pub fn store(dir: &Path, setup: &mut KeptSetup) -> std::io::Result<()> {
+    let z = setup.condensation.as_mut().map(|p| std::mem::take(&mut p.z)).unwrap_or_default();
+    let condensation = setup.condensation.take();
+    let (result, condensation) = write(dir, setup.key, &setup.factors, condensation, &z);
+    setup.condensation = condensation.map(|mut p| {
+        p.z = z;
+        p
+    });
+    result
+}
+
+fn write(dir: &Path, key: u64, k: &KeptFactors, condensation: Option<CondensationParts>, z: &[f32]) -> (std::io::Result<()>, Option<CondensationParts>) {
+    let mut header = Header {
+        format: FORMAT,
+        key,
+        k_eff_single: matches!(k.k_eff, FactorValues::Single(_)),
+        k_eff_len: k.k_eff.len(),
+        k_eff_order: k.k_eff_order.clone(),
+        k_static: k.k_static.as_ref().map(|(v, order)| (v.len(), order.clone())),
+        condensation: condensation.map(|p| (p, z.len())),
+    };
+    let result = write_file(dir, &header, k, z);
+    (result, header.condensation.take().map(|(p, _)| p))
+}
+
+fn write_file(dir: &Path, header: &Header, k: &KeptFactors, z: &[f32]) -> std::io::Result<()> {
+    let key = header.key;
     std::fs::create_dir_all(dir)?;
-    let target = file(dir, setup.key);
+    let target = file(dir, key);
     let partial = target.with_extension("partial");
     {
         let f = std::fs::File::create(&partial)?;
         let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
-        let z = setup.condensation.as_mut().map(|p| std::mem::take(&mut p.z)).unwrap_or_default();
-        let k = &setup.factors;
-        let header = Header {
-            format: FORMAT,
-            key: setup.key,
-            k_eff_single: matches!(k.k_eff, FactorValues::Single(_)),
-            k_eff_len: k.k_eff.len(),
-            k_eff_order: k.k_eff_order.clone(),
-            k_static: k.k_static.as_ref().map(|(v, order)| (v.len(), order.clone())),
-            condensation: setup.condensation.take().map(|p| (p, z.len())),
-        };
         if let Some((FactorValues::Single(_), _)) = &k.k_static {
             return Err(std::io::Error::other("the static factor is kept in f64"));
         }
-        bincode::serde::encode_into_std_write(&header, &mut w, bincode::config::standard()).map_err(std::io::Error::other)?;
+        bincode::serde::encode_into_std_write(header, &mut w, bincode::config::standard()).map_err(std::io::Error::other)?;
         write_values(&mut w, &k.k_eff)?;
         if let Some((v, _)) = &k.k_static {
             write_values(&mut w, v)?;
         }
-        w.write_all(bytes_of(&z))?;
+        w.write_all(bytes_of(z))?;
         w.flush()?;
     }
     std::fs::rename(&partial, &target)?;

@@ -51,17 +51,23 @@ pub struct SettlementSection {
 /// gives. The rest are assumptions (README "Assumed parameters"):
 /// - subsoil: Li & Selig (1996) Table 2 for lean clay (CL), a = 1.1 %, b = 0.16, m = 2.0;
 /// - abutment (concrete): no plastic strain (a = 0);
-/// - static strengths σ_s (not in the paper, "from [26,43]"): unconfined compressive strength
-///   of well-compacted graded crushed stone about 400 kPa (surface layer and gravel wedge),
-///   compacted subgrade fill 300 kPa (bed bottom) and 200 kPa (body), medium clay 100 kPa
-///   (subsoil; Terzaghi, Peck and Mesri 1996, Table 11.4: medium clay 50-100 kPa).
+/// - static strengths σ_s (not in the paper, "from [26,43]"):
+///   - gravel wedge 150 kPa: the triaxial strength of unbound graded crushed stone at the
+///     confinement it has under point A (it has no unconfined strength): Mohr-Coulomb
+///     `q_f = (2 σ3 sin φ + 2 c cos φ)/(1 - sin φ)` with φ = 45°, apparent cohesion c = 20 kPa,
+///     σ3 = K0 σv, K0 = 1 - sin φ (Jaky 1944), σv from the track's dead load (4.3 t/m over
+///     the 3.1 m baseplate) and the layers above: 149 kPa at the wedge's mid-depth under A;
+///   - surface layer 400 kPa, well-compacted graded crushed stone under the slab: strong
+///     enough that the thin layer settles little, as the paper finds (S1 < 0.1 mm, about 0.5%);
+///   - compacted subgrade fill 300 kPa (bed bottom) and 200 kPa (body), medium clay 100 kPa
+///     (subsoil; Terzaghi, Peck and Mesri 1996, Table 11.4: medium clay 50-100 kPa).
 pub fn default_layers() -> BTreeMap<String, LiSelig> {
     let l = |a_percent: f64, b: f64, m: f64, static_strength: f64| LiSelig { a_percent, b, m, static_strength };
     BTreeMap::from([
         ("surface".to_string(), l(0.52, 0.15, 1.49, 400e3)),
         ("bed_bottom".to_string(), l(0.39, 0.11, 1.45, 300e3)),
         ("body".to_string(), l(0.85, 0.14, 1.16, 200e3)),
-        ("gravel".to_string(), l(0.52, 0.15, 1.47, 400e3)),
+        ("gravel".to_string(), l(0.52, 0.15, 1.47, 150e3)),
         ("subsoil".to_string(), l(1.1, 0.16, 2.0, 100e3)),
         ("abutment".to_string(), l(0.0, 0.15, 1.0, 30e6)),
     ])

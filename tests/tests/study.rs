@@ -79,6 +79,10 @@ fn issue4_quick_study_settles_fast_then_slower_within_the_threshold() {
     assert!(steps.iter().any(|r| r["cycles"].as_u64() == Some(cap)), "the steps reach the cap");
     // Grows fast, then slows: the settlement per cycle falls from step to step.
     assert!(rates.windows(2).all(|w| w[1] < w[0]), "settlement per cycle by step: {rates:?}");
+    // The transition subgrade (A, over the gravel wedge) ends up settling more than the normal
+    // subgrade (B), as in the paper (here about 1.58 against 1.43 mm).
+    let last = steps.last().unwrap();
+    assert!(num(last, "settlement_a_mm") > 1.05 * num(last, "settlement_b_mm"), "A settles more than B: {last}");
     // Files of every jump step.
     for k in 1..=steps.len() {
         for file in [format!("settlement/step-{k:03}.csv"), format!("settlement/step-{k:03}-columns.csv"), format!("irregularity/step-{k:03}.csv"), format!("passages/step-{k:03}/summary.json")] {

@@ -255,12 +255,17 @@ pub struct PortSpec {
     /// For per-cell ports (`soil_deviator_stress`): the cells' geometry. Protocol version 2.
     #[serde(default)]
     pub cells: Option<Cells>,
+    /// For support points: the area each stands for when in contact, m², voids included
+    /// (a void's `areas` entry is 0); empty if not given. A soil can then keep one setup for
+    /// every set of voids. Protocol version 3.
+    #[serde(default)]
+    pub support_areas: Vec<f64>,
 }
 
 impl PortSpec {
     /// A port without geometry.
     pub fn new(name: impl Into<String>, len: usize) -> Self {
-        PortSpec { name: name.into(), len, points: Vec::new(), areas: Vec::new(), cells: None }
+        PortSpec { name: name.into(), len, points: Vec::new(), areas: Vec::new(), cells: None, support_areas: Vec::new() }
     }
 }
 

@@ -29,7 +29,7 @@ fn main() {
         model: "continuum".into(),
         section,
         interfaces: "support_stiffness_per_area = 4.5e9\ntrack_soil_exchange = \"displacement\"\n".into(),
-        upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None }],
+        upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None, support_areas: vec![] }],
     };
     for speculative in [false, true] {
         let mut setup = setup.clone();

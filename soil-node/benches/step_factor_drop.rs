@@ -30,7 +30,7 @@ fn main() {
         model: "continuum".into(),
         section: section.into(),
         interfaces: "support_stiffness_per_area = 1.0e9\n".into(),
-        upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None }],
+        upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None, support_areas: vec![] }],
     };
     let mut soil = Continuum::new(&setup).expect("soil");
     let nd = soil.dofs();

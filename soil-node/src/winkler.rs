@@ -176,7 +176,7 @@ impl Winkler {
 impl Solver for Winkler {
     fn info(&self) -> NodeInfo {
         let n = self.points.len();
-        let port = |name: &str| PortSpec { name: name.into(), len: n, points: self.points.clone(), areas: self.areas.clone(), cells: None };
+        let port = |name: &str| PortSpec { name: name.into(), len: n, points: self.points.clone(), areas: self.areas.clone(), cells: None, support_areas: vec![] };
         NodeInfo {
             model: "winkler".into(),
             dofs: n,

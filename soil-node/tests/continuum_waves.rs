@@ -53,7 +53,7 @@ fn setup(section: String, dt: f64, support_stiffness_per_area: f64, points: Vec<
         model: "continuum".into(),
         section,
         interfaces: format!("support_stiffness_per_area = {support_stiffness_per_area:?}\ntrack_soil_exchange = \"displacement\"\n"),
-        upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None }],
+        upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None, support_areas: vec![] }],
     }
 }
 

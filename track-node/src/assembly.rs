@@ -13,8 +13,10 @@ use tttz_node::interfaces::SupportInterface;
 pub struct SupportPoint {
     pub x: f64,
     pub y: f64,
-    /// Tributary area, m².
+    /// Contact area, m²: the tributary area, 0 for a void.
     pub area: f64,
+    /// Tributary area, m², void or not.
+    pub support_area: f64,
     /// Deflection of the baseplate at the point: `Σ weight u[dof]`.
     pub weights: Vec<(usize, f64)>,
 }
@@ -128,10 +130,11 @@ pub fn assemble(s: &SlabTrackSection, support: &SupportInterface, mesh: &TrackMe
     // The springs the track holds: the support springs, or the Robin springs (interfaces.rs).
     let (ks, cs) = support.track_side();
     let mut add_support = |k: &mut Triplets, c: &mut Triplets, x: f64, y: f64, area: f64, weights: Vec<(usize, f64)>| {
+        let support_area = area;
         let area = if voids.contains(&supports.len()) { 0.0 } else { area };
         add_link(k, &weights, &[], ks * area);
         add_link(c, &weights, &[], cs * area);
-        supports.push(SupportPoint { x, y, area, weights });
+        supports.push(SupportPoint { x, y, area, support_area, weights });
     };
     if mesh.slabs.is_empty() {
         // rail_beam: every rail node stands for its tributary length x 1 m.

@@ -152,6 +152,7 @@ impl Solver for SlabTrack {
             points: self.supports.iter().map(|p| [p.x, p.y, 0.0]).collect(),
             areas: self.supports.iter().map(|p| p.area).collect(),
             cells: None,
+            support_areas: self.supports.iter().map(|p| p.support_area).collect(),
         };
         NodeInfo {
             model: self.model.clone(),
@@ -282,6 +283,25 @@ mod tests {
             interfaces: interfaces.into(),
             upstream: vec![PortSpec::new(WHEEL_RAIL_FORCE, wheels)],
         }
+    }
+
+    /// A void stands for no contact area, and for its tributary area among the support areas
+    /// (protocol version 3), which equal the areas of the track without voids.
+    #[test]
+    fn voids_keep_their_support_area() {
+        let interfaces = "track_soil_exchange = \"displacement\"\n";
+        let port = |section: &str| {
+            let track = SlabTrack::new(&setup(section, interfaces, 2), false).unwrap();
+            track.info().outputs.into_iter().find(|p| p.name == TRACK_INTERFACE_DISPLACEMENT).unwrap()
+        };
+        let whole = port("");
+        let voided = port("[support]\nvoids = [3, 40]\n");
+        assert_eq!(whole.support_areas, whole.areas);
+        assert_eq!(voided.support_areas, whole.areas);
+        for (i, (&a, &b)) in voided.areas.iter().zip(&whole.areas).enumerate() {
+            assert_eq!(a, if i == 3 || i == 40 { 0.0 } else { b }, "point {i}");
+        }
+        assert!(whole.areas[3] > 0.0 && whole.areas[40] > 0.0);
     }
 
     /// Hetenyi (1946): a point load P on an infinite beam on a Winkler foundation of modulus k

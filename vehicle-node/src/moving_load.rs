@@ -73,7 +73,7 @@ impl Solver for MovingLoad {
             dofs: 0,
             inputs: vec![PortSpec::new(RAIL_DISPLACEMENT, n), PortSpec::new(RAIL_VELOCITY, n)],
             outputs: vec![
-                PortSpec { name: WHEEL_RAIL_FORCE.into(), len: n, points: points(0.0), areas: vec![], cells: None },
+                PortSpec { name: WHEEL_RAIL_FORCE.into(), len: n, points: points(0.0), areas: vec![], cells: None, support_areas: vec![] },
                 PortSpec::new(WHEEL_POSITION, n),
             ],
             initial_output,

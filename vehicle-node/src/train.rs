@@ -161,7 +161,7 @@ impl Solver for Train {
             model: "crh2".into(),
             dofs: self.model.m.nrows(),
             inputs: vec![PortSpec::new(RAIL_DISPLACEMENT, nw), PortSpec::new(RAIL_VELOCITY, nw)],
-            outputs: vec![PortSpec { name: WHEEL_RAIL_FORCE.into(), len: nw, points, areas: vec![], cells: None }, PortSpec::new(WHEEL_POSITION, nw)],
+            outputs: vec![PortSpec { name: WHEEL_RAIL_FORCE.into(), len: nw, points, areas: vec![], cells: None, support_areas: vec![] }, PortSpec::new(WHEEL_POSITION, nw)],
             initial_output,
             notes: vec![format!("{} cars ({}), {} wheels, {} m/s", self.section.consist.len(), self.section.consist.join(", "), nw, self.section.speed)],
         }

@@ -199,11 +199,17 @@ impl Default for ContinuumSection {
     }
 }
 
-/// The support areas of the base system, whose factors and condensation a study keeps: a
-/// void (area 0) counts with the area of the nearest supported point on its line along the
-/// track (same `y`; the track's support areas are uniform along a line), so the voids of
-/// every passage are springs removed from one base. A line without support stays at 0.
-pub fn base_areas(points: &[[f64; 3]], areas: &[f64]) -> Vec<f64> {
+/// The support areas of the base system, whose factors and condensation a study keeps: the
+/// track's areas with its voids in contact (`PortSpec::support_areas`, protocol version 3), so
+/// the voids of every passage are springs removed from one base. A track node that does not
+/// give them: a void (area 0) counts with the area of the nearest supported point on its line
+/// along the track (same `y`), a base that is the same for all voids only where the areas
+/// along a line are uniform.
+pub fn base_areas(port: &PortSpec) -> Vec<f64> {
+    let (points, areas) = (&port.points, &port.areas);
+    if port.support_areas.len() == areas.len() {
+        return areas.iter().zip(&port.support_areas).map(|(&a, &s)| a.max(s)).collect();
+    }
     (0..areas.len())
         .map(|i| {
             if areas[i] != 0.0 {
@@ -350,7 +356,7 @@ impl Continuum {
             .ok_or_else(|| SolverError::config("soil.model", "the continuum soil needs a track node with support points"))?;
         let support = SupportInterface::parse(&setup.interfaces)?;
         let (ks, cs) = (support.support_stiffness_per_area, support.support_damping_per_area);
-        let base_areas = base_areas(&port.points, &port.areas);
+        let base_areas = base_areas(port);
         let mut removed = Vec::new();
         let mut supports = Vec::with_capacity(port.len);
         let (mut mesh_points, mut outside) = (Vec::new(), Vec::new());
@@ -373,10 +379,11 @@ impl Continuum {
                     c_rest.add(3 * a + 2, 3 * b + 2, (cp - s.rayleigh_beta * kp) * wa * wb);
                 }
             }
-            if port.areas[i] == 0.0 && ks * base_areas[i] > 0.0 {
-                // A void: the base system has its spring, the system does not.
+            if base_areas[i] > port.areas[i] && ks > 0.0 {
+                // A void (or a partial one): the base system has its spring, the system not.
                 let weights = weights.iter().filter(|w| w.1 != 0.0).map(|&(a, wa)| (3 * a + 2, wa)).collect();
-                removed.push(RemovedSpring { weights, stiffness: ks * base_areas[i], damping: cs * base_areas[i] });
+                let lost = base_areas[i] - port.areas[i];
+                removed.push(RemovedSpring { weights, stiffness: ks * lost, damping: cs * lost });
             }
             supports.push(SupportCoupling { weights, k: kp, c: cp });
         }
@@ -558,7 +565,7 @@ impl Continuum {
 impl Solver for Continuum {
     fn info(&self) -> NodeInfo {
         let n = self.points.len();
-        let port = |name: &str| PortSpec { name: name.into(), len: n, points: self.points.clone(), areas: self.areas.clone(), cells: None };
+        let port = |name: &str| PortSpec { name: name.into(), len: n, points: self.points.clone(), areas: self.areas.clone(), cells: None, support_areas: vec![] };
         let ne = self.mesh.elements.len();
         let centroids = (0..ne)
             .map(|e| {
@@ -575,7 +582,7 @@ impl Solver for Continuum {
                 Exchange::Robin => vec![port(SOIL_INTERFACE_LOAD)],
             }
             .into_iter()
-            .chain([PortSpec { name: SOIL_DEVIATOR_STRESS.into(), len: ne, points: centroids, areas: vec![], cells: Some(self.cells()) }])
+            .chain([PortSpec { name: SOIL_DEVIATOR_STRESS.into(), len: ne, points: centroids, areas: vec![], cells: Some(self.cells()), support_areas: vec![] }])
             .collect(),
             initial_output: vec![0.0; self.interface_len() + ne],
             notes: vec![format!(
@@ -815,7 +822,7 @@ mod tests {
             model: "continuum".into(),
             section: section.into(),
             interfaces: "support_stiffness_per_area = 4.5e9\ntrack_soil_exchange = \"displacement\"\n".into(),
-            upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None }],
+            upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None, support_areas: vec![] }],
         }
     }
 
@@ -1067,6 +1074,17 @@ mod tests {
         println!("speculative vs direct soil (relative): interface displacement {du:.2e}, velocity {dv:.2e}; state {state_worst:.2e}, stress {stress_worst:.2e}, records {record_worst:.2e}");
         assert!(du <= 5e-7 && dv <= 5e-7, "interface outputs differ by {du:e} (displacement), {dv:e} (velocity)");
         assert!(state_worst <= 5e-7 && stress_worst <= 5e-7 && record_worst <= 5e-7, "state {state_worst:e}, stress {stress_worst:e}, records {record_worst:e}");
+    }
+
+    /// The base system's areas: the track's areas with voids in contact when it gives them,
+    /// else the nearest supported area on the void's line.
+    #[test]
+    fn base_areas_put_the_voids_in_contact() {
+        let points = vec![[0.0, -0.5, 0.0], [0.6, -0.5, 0.0], [1.2, -0.5, 0.0], [0.0, 0.5, 0.0], [0.6, 0.5, 0.0]];
+        let mut port = PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: 5, points, areas: vec![0.1, 0.0, 0.3, 0.4, 0.0], cells: None, support_areas: vec![] };
+        assert_eq!(base_areas(&port), vec![0.1, 0.1, 0.3, 0.4, 0.4], "nearest supported point on the line");
+        port.support_areas = vec![0.1, 0.2, 0.3, 0.4, 0.5];
+        assert_eq!(base_areas(&port), port.support_areas, "the track's support areas");
     }
 
     /// A soil set up from the kept setup of an earlier run gives that run's results to the

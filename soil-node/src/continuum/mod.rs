@@ -395,7 +395,7 @@ impl Continuum {
             Ordering::MinimumDegree => None,
         };
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil assembled");
-        let key = setup_cache::key(setup, &base_areas);
+        let key = setup_cache::key(setup);
         let kept = s.setup_cache.as_deref().and_then(|dir| setup_cache::load(dir, key));
         if kept.is_some() {
             tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil setup cache read");
@@ -822,7 +822,10 @@ mod tests {
             model: "continuum".into(),
             section: section.into(),
             interfaces: "support_stiffness_per_area = 4.5e9\ntrack_soil_exchange = \"displacement\"\n".into(),
-            upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None, support_areas: vec![] }],
+            // As the track gives them: displacement and velocity at the same points.
+            upstream: [TRACK_INTERFACE_DISPLACEMENT, TRACK_INTERFACE_VELOCITY]
+                .map(|name| PortSpec { name: name.into(), len: n, points: points.clone(), areas: areas.clone(), cells: None, support_areas: vec![] })
+                .into(),
         }
     }
 

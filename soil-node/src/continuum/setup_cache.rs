@@ -12,7 +12,6 @@ use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 use tttz_numerics::sparse::{FactorValues, KeptFactors};
-use tttz_protocol::ports::TRACK_INTERFACE_DISPLACEMENT;
 use tttz_protocol::Setup;
 
 use super::condensation::CondensationParts;
@@ -43,15 +42,14 @@ struct Header {
 
 /// What the kept setup depends on: the node's version and its whole setup but the partners'
 /// time steps.
-/// The track's support areas count as `support_areas`, the base system's (voids supported,
-/// [`super::base_areas`]), so that all voids of a study share one kept setup.
-pub fn key(setup: &Setup, support_areas: &[f64]) -> u64 {
+/// The ports' areas count as the base system's (voids supported, [`super::base_areas`]), so
+/// that all voids of a study share one kept setup.
+pub fn key(setup: &Setup) -> u64 {
     let mut h = std::collections::hash_map::DefaultHasher::new();
     (FORMAT, env!("CARGO_PKG_VERSION"), &setup.model, &setup.section, &setup.interfaces, setup.dt.to_bits()).hash(&mut h);
     for port in &setup.upstream {
         port.name.hash(&mut h);
-        let areas = if port.name == TRACK_INTERFACE_DISPLACEMENT { support_areas } else { &port.areas };
-        port.points.iter().flatten().chain(areas).for_each(|v| v.to_bits().hash(&mut h));
+        port.points.iter().flatten().chain(&super::base_areas(port)).for_each(|v| v.to_bits().hash(&mut h));
     }
     h.finish()
 }

@@ -189,7 +189,7 @@ impl Condensation {
     /// The system's condensation from the base's parts: as they are when no springs were
     /// removed; else `Z_E` corrected by the Woodbury identity, whose `Y = K_eff,b⁻¹ U` is made
     /// of `Z_E`'s columns (each removed spring's weights over the interface nodes), and `S`,
-    /// `G` formed anew (about 1 s on the default mesh against 10 s for a new setup). None if
+    /// `G` formed anew (a few seconds at most on the default mesh against 10 s for a new setup). None if
     /// the parts do not fit.
     pub fn of_system(p: CondensationParts, newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> Result<Option<(Self, InterfaceResponse)>, SparseError> {
         let n = newmark.dofs();

@@ -776,33 +776,25 @@ impl SparseNewmark {
         let (m, c, k) = (m.build()?, c.build()?, k.build()?);
         let n = k.ncols();
         let k_eff_matrix = linear_combination(&[(&k, 1.0), (&m, coefficients.c0), (&c, coefficients.c1)]);
-        let removed = (!removed.is_empty())
-            .then(|| -> Result<RemovedSprings, SparseError> {
-                let mut ks = Triplets::new(n);
-                for s in &removed {
-                    for &(a, wa) in &s.weights {
-                        for &(b, wb) in &s.weights {
-                            ks.add(a, b, s.stiffness * wa * wb);
-                        }
-                    }
-                }
-                let k_base = linear_combination(&[(&k, 1.0), (&ks.build()?, 1.0)]);
-                Ok(RemovedSprings { springs: removed, k_base, effective: None, statics: None })
-            })
-            .transpose()?;
-        // The base's effective stiffness: the springs' share is `(k + c1 c) w wᵀ`.
-        let base_effective = removed.as_ref().map(|r| {
+        // `a + Σ value(s) w wᵀ` over the removed springs.
+        let with_springs = |a: &Csc, value: &dyn Fn(&RemovedSpring) -> f64| -> Result<Csc, SparseError> {
             let mut t = Triplets::new(n);
-            for s in &r.springs {
-                for &(a, wa) in &s.weights {
-                    for &(b, wb) in &s.weights {
-                        t.add(a, b, (s.stiffness + coefficients.c1 * s.damping) * wa * wb);
+            for s in &removed {
+                for &(i, wi) in &s.weights {
+                    for &(j, wj) in &s.weights {
+                        t.add(i, j, value(s) * wi * wj);
                     }
                 }
             }
-            t.build().map(|t| linear_combination(&[(&k_eff_matrix, 1.0), (&t, 1.0)]))
-        });
-        let base_effective = base_effective.transpose()?;
+            Ok(linear_combination(&[(a, 1.0), (&t.build()?, 1.0)]))
+        };
+        let (k_base, base_effective) = if removed.is_empty() {
+            (None, None)
+        } else {
+            // The effective stiffness's springs are `(k + c1 c) w wᵀ`.
+            (Some(with_springs(&k, &|s| s.stiffness)?), Some(with_springs(&k_eff_matrix, &|s| s.stiffness + coefficients.c1 * s.damping)?))
+        };
+        let removed = k_base.map(|k_base| RemovedSprings { springs: removed, k_base, effective: None, statics: None });
         let factor_matrix = base_effective.as_ref().unwrap_or(&k_eff_matrix);
         let static_matrix = removed.as_ref().map_or(&k, |r| &r.k_base);
         let (k_eff, k_static) = match kept {

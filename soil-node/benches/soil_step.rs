@@ -6,31 +6,13 @@ use std::time::Instant;
 
 use soil_node::continuum::Continuum;
 use tttz_node::Solver;
-use tttz_protocol::ports::TRACK_INTERFACE_DISPLACEMENT;
-use tttz_protocol::{PortSpec, Setup};
+use tttz_protocol::Setup;
+
+mod common;
 
 fn main() {
     let section = std::env::var("TTTZ_SOIL_SECTION").unwrap_or_else(|_| "[geometry]\nx_min = -20.0\nx_max = 70.0\nelement_x = 1.0\n".into());
-    let mut points = Vec::new();
-    let mut x = -19.8;
-    while x < 69.8 {
-        for y in [-1.2, 0.0, 1.2] {
-            points.push([x, y, 0.0]);
-        }
-        x += 0.63;
-    }
-    let n = points.len();
-    let areas = vec![0.63 * 1.0; n];
-    let setup = Setup {
-        dt: 6e-4,
-        dt_r: 1e-4,
-        n_tm: 6,
-        duration: 1.0,
-        model: "continuum".into(),
-        section,
-        interfaces: "support_stiffness_per_area = 4.5e9\ntrack_soil_exchange = \"displacement\"\n".into(),
-        upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None, support_areas: vec![] }],
-    };
+    let setup = common::soil_under_track(section, -20.0, 70.0, 6e-4, 6, "support_stiffness_per_area = 4.5e9\ntrack_soil_exchange = \"displacement\"\n");
     for speculative in [false, true] {
         let mut setup = setup.clone();
         setup.section = format!("speculative_steps = {speculative}\n{}", setup.section);

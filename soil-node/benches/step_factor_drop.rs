@@ -7,31 +7,12 @@ use std::time::Instant;
 
 use soil_node::continuum::Continuum;
 use tttz_numerics::sparse::mul_symmetric;
-use tttz_protocol::ports::TRACK_INTERFACE_DISPLACEMENT;
-use tttz_protocol::{PortSpec, Setup};
+
+mod common;
 
 fn main() {
     let section = "factor_drop_tolerance = 0.0\n[geometry]\nx_min = -10.0\nx_max = 50.0\nelement_x = 1.0\nelements_across = 9\nlayer_elements = [2, 3, 3]\nground_depth = 8.0\nground_elements = 8\n";
-    let mut points = Vec::new();
-    let mut x = -9.8;
-    while x < 49.8 {
-        for y in [-1.2, 0.0, 1.2] {
-            points.push([x, y, 0.0]);
-        }
-        x += 0.63;
-    }
-    let n = points.len();
-    let areas = vec![0.63 * 1.0; n];
-    let setup = Setup {
-        dt: 1.2e-3,
-        dt_r: 2e-4,
-        n_tm: 6,
-        duration: 1.0,
-        model: "continuum".into(),
-        section: section.into(),
-        interfaces: "support_stiffness_per_area = 1.0e9\n".into(),
-        upstream: vec![PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: n, points, areas, cells: None, support_areas: vec![] }],
-    };
+    let setup = common::soil_under_track(section.into(), -10.0, 50.0, 1.2e-3, 6, "support_stiffness_per_area = 1.0e9\n");
     let mut soil = Continuum::new(&setup).expect("soil");
     let nd = soil.dofs();
     let nm = soil.newmark_mut().unwrap();

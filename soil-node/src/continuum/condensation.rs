@@ -226,13 +226,8 @@ impl Condensation {
         )))
     }
 
-    /// Its parts, to keep.
-    pub fn parts(&self, response: &InterfaceResponse) -> CondensationParts {
-        CondensationParts { n: self.n, w: self.w.clone(), z: self.z.clone(), s: response.s.clone(), g: response.g.clone(), dv_du: response.dv_du, da_du: response.da_du }
-    }
-
     /// The condensation from kept parts, if they fit `n` DOFs and these support points.
-    pub fn from_parts(p: CondensationParts, n: usize, supports: &[SupportCoupling]) -> Option<(Self, InterfaceResponse)> {
+    fn from_parts(p: CondensationParts, n: usize, supports: &[SupportCoupling]) -> Option<(Self, InterfaceResponse)> {
         let m = supports.len();
         let ne = Self::interface_nodes(supports).len();
         if p.n != n || p.w.len() != m || p.z.len() != n * ne || p.s.len() != m * m || p.g.len() != m * m {

@@ -1313,6 +1313,15 @@ mod tests {
         assert!(e_coarse > 10.0 * e_dropped, "a coarse tolerance is an approximation ({e_coarse:e})");
     }
 
+    /// A state with every DOF displaced, moving and accelerating, none alike.
+    fn some_state(n: usize) -> State {
+        State {
+            u: (0..n).map(|i| (i as f64 * 1.1).sin() + 0.5).collect(),
+            v: (0..n).map(|i| (i as f64 * 0.3).sin()).collect(),
+            a: (0..n).map(|i| (i as f64 * 0.7).cos()).collect(),
+        }
+    }
+
     /// The history load in one pass over `M` and `C` equals the two products, and the
     /// increment loads of a block of displacements equal the per-state increment load.
     #[test]
@@ -1335,11 +1344,7 @@ mod tests {
             }
         }
         let mut nm = SparseNewmark::new(&m, &c, &kt, NewmarkParameters::default(), 1e-3).unwrap();
-        let s = State {
-            u: (0..n).map(|i| (i as f64 * 1.1).sin() + 0.5).collect(),
-            v: (0..n).map(|i| (i as f64 * 0.3).sin()).collect(),
-            a: (0..n).map(|i| (i as f64 * 0.7).cos()).collect(),
-        };
+        let s = some_state(n);
         let co = *nm.coefficients();
         let mut expected = vec![1.0; n];
         let x: Vec<f64> = (0..n).map(|i| co.c0 * s.u[i] + co.c2 * s.v[i] + co.c3 * s.a[i]).collect();
@@ -1397,11 +1402,7 @@ mod tests {
         let mut fast = SparseNewmark::new(&m, &c, &kt, NewmarkParameters::default(), 1e-3).unwrap();
         assert!(fast.set_rayleigh_damping(alpha, 2.0 * beta, &rest).is_err());
         fast.set_rayleigh_damping(alpha, beta, &rest).unwrap();
-        let s = State {
-            u: (0..n).map(|i| (i as f64 * 1.1).sin() + 0.5).collect(),
-            v: (0..n).map(|i| (i as f64 * 0.3).sin()).collect(),
-            a: (0..n).map(|i| (i as f64 * 0.7).cos()).collect(),
-        };
+        let s = some_state(n);
         let (mut a, mut b) = (vec![1.0; n], vec![1.0; n]);
         general.add_increment_load(&s, &mut a);
         fast.add_increment_load(&s, &mut b);

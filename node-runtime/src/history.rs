@@ -5,6 +5,10 @@
 //! with the values to record for it; `accept` swaps trial and current (no allocation), `commit`
 //! also makes the current state the one to roll back to and keeps its records. A static start
 //! (a trial at t = 0) replaces the initial record instead of adding a second one.
+//!
+//! A trial may carry a fault ([`History::set_trial_fault`], e.g. an absurd contact force): an
+//! intermediate iterate of a coupling iteration may be wild and still lead to a sound converged
+//! state, so the fault ends the run only if that trial is accepted or committed.
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -24,6 +28,8 @@ pub struct History<S> {
     current: S,
     trial: S,
     trial_sample: Option<(f64, Vec<f64>)>,
+    /// What is wrong with the pending trial, raised if it is accepted.
+    trial_fault: Option<SolverError>,
     /// Accepted sub-steps since the last commit.
     pending: Vec<(f64, Vec<f64>)>,
     /// Name and unit of each recorded value.
@@ -38,6 +44,7 @@ impl<S: Clone + Serialize + DeserializeOwned> History<S> {
             current: initial.clone(),
             trial: initial,
             trial_sample: None,
+            trial_fault: None,
             pending: Vec::new(),
             names,
         }
@@ -64,9 +71,18 @@ impl<S: Clone + Serialize + DeserializeOwned> History<S> {
     /// The trial buffer now holds the state at `t`; `sample` is what to record for it.
     pub fn set_trial(&mut self, t: f64, sample: Vec<f64>) {
         self.trial_sample = Some((t, sample));
+        self.trial_fault = None;
+    }
+
+    /// After [`History::set_trial`]: the pending trial is unsound; accepting it returns `fault`.
+    pub fn set_trial_fault(&mut self, fault: SolverError) {
+        self.trial_fault = Some(fault);
     }
 
     pub fn accept(&mut self) -> Result<(), SolverError> {
+        if let Some(fault) = self.trial_fault.take() {
+            return Err(fault);
+        }
         let sample = self.trial_sample.take().ok_or_else(|| SolverError::Sequence("accept without a trial to accept".into()))?;
         std::mem::swap(&mut self.current, &mut self.trial);
         self.pending.push(sample);
@@ -90,9 +106,20 @@ impl<S: Clone + Serialize + DeserializeOwned> History<S> {
         Ok(())
     }
 
+    /// Make `state` the committed and current state (a prescribed start; the records stay).
+    pub fn reset_to(&mut self, state: S) {
+        self.committed.state = state.clone();
+        self.current = state.clone();
+        self.trial = state;
+        self.trial_sample = None;
+        self.trial_fault = None;
+        self.pending.clear();
+    }
+
     pub fn rollback(&mut self) {
         self.current.clone_from(&self.committed.state);
         self.trial_sample = None;
+        self.trial_fault = None;
         self.pending.clear();
     }
 

@@ -37,7 +37,9 @@ pub fn parse<T: DeserializeOwned>(prefix: &str, text: &str) -> Result<T, SolverE
 /// parser names what they miss). Returns the completed section text.
 pub fn fill_named_tables(prefix: &str, text: &str, key: &str, defaults: &[(String, toml::Table)]) -> Result<String, SolverError> {
     let mut table: toml::Table = parse(prefix, text)?;
-    if let Some(toml::Value::Table(named)) = table.get_mut(key) {
+    // `key` empty: the named tables are the section's own.
+    let named = if key.is_empty() { Some(&mut table) } else { table.get_mut(key).and_then(toml::Value::as_table_mut) };
+    if let Some(named) = named {
         for (name, value) in named.iter_mut() {
             let (Some(given), Some((_, default))) = (value.as_table_mut(), defaults.iter().find(|(n, _)| n == name)) else { continue };
             for (k, v) in default {

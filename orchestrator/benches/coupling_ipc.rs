@@ -34,9 +34,8 @@ fn round_trips(len: usize, exchanges: usize) -> (f64, f64, f64) {
         interfaces: String::new(),
         upstream: vec![],
     };
-    supervisor
-        .start(&spec, &setup, &PathBuf::from("."), Duration::from_secs(10), Duration::from_secs(30))
-        .expect("loopback node starts");
+    supervisor.spawn(&spec, &PathBuf::from("."), Duration::from_secs(10), Duration::from_secs(30)).expect("loopback node starts");
+    supervisor.setup(spec.role, &setup).expect("loopback node sets up");
     let node = supervisor.nodes_mut().next().expect("one node");
     let input: Vec<f64> = (0..len).map(|i| i as f64).collect();
     let mut samples = Vec::with_capacity(exchanges);

@@ -1,12 +1,17 @@
-//! Cost of the train-track-transition zone dynamics by N_TM (issue 3). Prints figures; asserts
-//! nothing.
+//! Cost of the train-track-transition zone dynamics (issues 3 and 16). Prints figures;
+//! asserts nothing.
 //!
-//! Runs the built-in `default` scenario (the paper's case: 3 CRH2 cars on CRTS III slab track on
-//! the 3D transition zone) for the first part of the passage with N_TM = 1, 2, 4, 6 and prints the
-//! wall time, each node's share, the soil DOF count and the mean coupling iterations. Set
-//! `TTTZ_BENCH_SCENARIO` for another built-in scenario (`paper-resolution`: cost per soil step at
-//! the paper's size), `TTTZ_BENCH_DURATION` (s) for another window (default 0.048 s, a multiple
-//! of 12 dt_R; the whole passage is `orchestrator run`).
+//! 1. The default passage with the spatial train (`crh2`, the default) and with the vertical
+//!    one (`crh2_vertical`) side by side: wall time, setup, static start, time marching, each
+//!    node's seconds, DOFs and the coupling iterations, and where the spatial model's extra
+//!    time goes. The whole passage (1.62 s) unless `TTTZ_BENCH_MODELS_DURATION` (s) says
+//!    otherwise; `TTTZ_BENCH_MODELS=0` skips this part.
+//! 2. The built-in `default` scenario (the paper's case: 3 CRH2 cars on CRTS III slab track on
+//!    the 3D transition zone) for the first part of the passage with N_TM = 1, 2, 4, 6: the wall
+//!    time, each node's share, the soil DOF count and the mean coupling iterations. Set
+//!    `TTTZ_BENCH_SCENARIO` for another built-in scenario (`paper-resolution`: cost per soil
+//!    step at the paper's size), `TTTZ_BENCH_DURATION` (s) for another window (default 0.048 s,
+//!    a multiple of 12 dt_R); `TTTZ_BENCH_NTM=0` skips this part.
 //!
 //! Run: `cargo build --release && cargo bench -p orchestrator --bench passage`.
 
@@ -15,7 +20,72 @@ use std::path::PathBuf;
 use orchestrator::run::{run, RunOptions};
 use orchestrator::scenario::{built_in, Scenario};
 
+/// `TTTZ_BENCH_<name>` is not "0".
+fn part_enabled(name: &str) -> bool {
+    std::env::var(format!("TTTZ_BENCH_{name}")).map_or(true, |v| v != "0")
+}
+
+/// The default passage with each vehicle model, side by side.
+fn models() {
+    let text = built_in("default").expect("the default scenario");
+    let base = Scenario::parse(text, PathBuf::from(".")).expect("built-in scenario");
+    let duration: f64 = std::env::var("TTTZ_BENCH_MODELS_DURATION").ok().and_then(|v| v.parse().ok()).unwrap_or(base.duration);
+    println!("== default passage, {duration} s, spatial and vertical train (one process per node)");
+    let mut rows = Vec::new();
+    for model in ["crh2", "crh2_vertical"] {
+        let vehicle_model = format!("[vehicle]\nmodel = \"{model}\"");
+        let mut scenario = Scenario::parse(&text.replacen("[vehicle]\nmodel = \"crh2\"", &vehicle_model, 1), PathBuf::from(".")).expect("built-in scenario");
+        scenario.duration = duration;
+        scenario.windows = (duration / scenario.dt_z()).round() as usize;
+        let out = std::env::temp_dir().join(format!("tttz-passage-{}-{model}", std::process::id()));
+        let outcome = run(&scenario, &RunOptions { out_dir: Some(out.clone()), progress: false, multi: None }).unwrap_or_else(|(e, _)| panic!("{model}: {e}"));
+        let _ = std::fs::remove_dir_all(out);
+        rows.push((model, outcome.summary));
+    }
+    println!("{:<14} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>10} {:>11} {:>11} {:>10}", "model", "wall s", "setup s", "static s", "march s", "vehicle s", "track s", "soil s", "track DOFs", "vehicle DOFs", "contact it", "ts it");
+    for (model, s) in &rows {
+        let node = |role: &str| s.nodes.iter().find(|n| format!("{:?}", n.role).to_lowercase() == role);
+        let seconds = |role: &str| node(role).map_or(0.0, |n| n.seconds);
+        let dofs = |role: &str| node(role).map_or(0, |n| n.dofs);
+        println!(
+            "{model:<14} {:>8.2} {:>8.2} {:>8.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10} {:>11} {:>11.2} {:>10.2}",
+            s.wall_seconds,
+            s.wall_seconds - s.static_start_seconds - s.windows_seconds,
+            s.static_start_seconds,
+            s.windows_seconds,
+            seconds("vehicle"),
+            seconds("track"),
+            seconds("soil"),
+            dofs("track"),
+            dofs("vehicle"),
+            s.contact.as_ref().map_or(0.0, |c| c.mean_iterations),
+            s.track_soil.as_ref().map_or(0.0, |c| c.mean_iterations),
+        );
+    }
+    let (spatial, vertical) = (&rows[0].1, &rows[1].1);
+    let seconds = |s: &orchestrator::results::Summary, role: &str| s.nodes.iter().find(|n| format!("{:?}", n.role).to_lowercase() == role).map_or(0.0, |n| n.seconds);
+    println!(
+        "spatial / vertical wall time: {:.3} (budget 1.25); the extra {:.1} s: vehicle {:+.1} s, track {:+.1} s (its lateral rails and the extra contact iterations), soil {:+.1} s",
+        spatial.wall_seconds / vertical.wall_seconds,
+        spatial.wall_seconds - vertical.wall_seconds,
+        seconds(spatial, "vehicle") - seconds(vertical, "vehicle"),
+        seconds(spatial, "track") - seconds(vertical, "track"),
+        seconds(spatial, "soil") - seconds(vertical, "soil"),
+    );
+    println!("(node seconds count the answered calls only; the soil's step solve overlaps the next window's vehicle-track work)\n");
+}
+
 fn main() {
+    if part_enabled("MODELS") {
+        models();
+    }
+    if part_enabled("NTM") {
+        n_tm_table();
+    }
+}
+
+/// The N_TM table of issue 3.
+fn n_tm_table() {
     let name = std::env::var("TTTZ_BENCH_SCENARIO").unwrap_or_else(|_| "default".into());
     let duration: f64 = std::env::var("TTTZ_BENCH_DURATION").ok().and_then(|v| v.parse().ok()).unwrap_or(0.048);
     let text = built_in(&name).unwrap_or_else(|| panic!("no built-in scenario {name}"));

@@ -89,13 +89,25 @@ struct Interface {
     scaled: [Vec<f64>; 3],
 }
 
+/// The entry range of each port in an interface vector laid out as `ports`.
+fn port_ranges(ports: &[tttz_protocol::PortSpec]) -> Vec<std::ops::Range<usize>> {
+    let mut start = 0;
+    ports
+        .iter()
+        .map(|p| {
+            start += p.len;
+            start - p.len..start
+        })
+        .collect()
+}
+
 impl Interface {
     fn new(settings: CouplingSettings, ports: &[tttz_protocol::PortSpec], dt: f64) -> Self {
         let (w, tested) = weights(ports, dt);
         let n = w.len();
         Interface {
             settings,
-            accelerator: settings.build(),
+            accelerator: settings.build(&port_ranges(ports)),
             convergence: Convergence { relative: settings.tolerance, absolute: settings.absolute_tolerance, tested },
             scaling: Scaling { weights: w },
             scaled: [vec![0.0; n], vec![0.0; n], vec![0.0; n]],

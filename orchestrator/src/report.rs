@@ -225,6 +225,30 @@ pub fn report(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
     };
     plot("car_body_acceleration.png", "Largest vertical car-body acceleration per car in each jump step's passage (Fig. 35)", by_cycles("Car-body vertical acceleration", "max acceleration (g)", per_car(|r| &r.car_body_max_acc_g), None))?;
     plot("sperling.png", "Vertical Sperling index per car (Fig. 36); below 2.5 is graded excellent", by_cycles("Sperling index (vertical)", "W", per_car(|r| &r.sperling_vertical), Some((2.5, "excellent below 2.5".into()))))?;
+    // The spatial train's lateral ride and running safety (issue 16); a vertical model leaves
+    // these empty.
+    if steps.iter().any(|r| !r.car_body_max_lateral_acc_g.is_empty()) {
+        plot("car_body_lateral_acceleration.png", "Largest lateral car-body acceleration per car in each jump step's passage (paper L684: low throughout)", by_cycles("Car-body lateral acceleration", "max acceleration (g)", per_car(|r| &r.car_body_max_lateral_acc_g), None))?;
+        plot("sperling_lateral.png", "Lateral Sperling index per car (Fig. 36); below 2.5 is graded excellent", by_cycles("Sperling index (lateral)", "W", per_car(|r| &r.sperling_lateral), Some((2.5, "excellent below 2.5".into()))))?;
+        plot("derailment_coefficient.png", "Largest derailment coefficient Q/P of any wheel in each jump step's passage; GB/T 5599 limit 0.8", by_cycles(
+            "Derailment coefficient",
+            "Q/P",
+            vec![Series::new("max over all wheels", n_p.clone(), steps.iter().map(|r| r.max_derailment_coefficient).collect())],
+            Some((0.8, "limit 0.8".into())),
+        ))?;
+        plot("unloading_ratio.png", "Largest wheel unloading ratio dP/P in each jump step's passage; GB 5599 limit 0.65", by_cycles(
+            "Wheel unloading ratio",
+            "dP/P",
+            vec![Series::new("max over all wheels", n_p.clone(), steps.iter().map(|r| r.max_unloading_ratio).collect())],
+            Some((0.65, "limit 0.65".into())),
+        ))?;
+        plot("wheelset_lateral_force.png", "Largest wheelset lateral force in each jump step's passage", by_cycles(
+            "Wheelset lateral force",
+            "max |H| (kN)",
+            vec![Series::new("max over all wheelsets", n_p.clone(), steps.iter().map(|r| r.max_wheelset_lateral_force_kn).collect())],
+            None,
+        ))?;
+    }
     plot("wheel_rail_force.png", "Largest wheel-rail force in each jump step's passage", by_cycles(
         "Wheel-rail force",
         "max wheel-rail force (kN)",
@@ -333,7 +357,7 @@ pub fn report(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
     }
 
     // The page.
-    let mut header: Vec<String> = ["step", "ΔN_k", "N_p", "max S (mm)", "S at A (mm)", "S at B (mm)", "bending (‰)", "TQI L/R (mm)", "car-body max (g)", "Sperling", "max force (kN)", "voids"].iter().map(|s| s.to_string()).collect();
+    let mut header: Vec<String> = ["step", "ΔN_k", "N_p", "max S (mm)", "S at A (mm)", "S at B (mm)", "bending (‰)", "TQI L/R (mm)", "car-body max (g)", "Sperling", "lateral max (g)", "Sperling lateral", "Q/P", "dP/P", "max force (kN)", "voids"].iter().map(|s| s.to_string()).collect();
     header.push("severe settlement, x (m) per band".into());
     let rows = steps
         .iter()
@@ -356,6 +380,10 @@ pub fn report(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
                 format!("{:.3} / {:.3}", r.tqi_left_mm, r.tqi_right_mm),
                 join(&r.car_body_max_acc_g, 4),
                 join(&r.sperling_vertical, 2),
+                join(&r.car_body_max_lateral_acc_g, 4),
+                join(&r.sperling_lateral, 2),
+                format!("{:.3}", r.max_derailment_coefficient),
+                format!("{:.3}", r.max_unloading_ratio),
                 format!("{:.1}", r.max_wheel_rail_force_kn),
                 r.open_voids.to_string(),
             ]

@@ -72,6 +72,14 @@ pub struct JumpRecord {
     pub car_body_max_acc_m_s2: Vec<f64>,
     pub car_body_max_acc_g: Vec<f64>,
     pub sperling_vertical: Vec<f64>,
+    /// The spatial train's (empty with the vertical one): lateral car-body acceleration and
+    /// Sperling index per car, and over all wheels the largest derailment coefficient Q/P, wheel
+    /// unloading ratio dP/P and wheelset lateral force.
+    pub car_body_max_lateral_acc_g: Vec<f64>,
+    pub sperling_lateral: Vec<f64>,
+    pub max_derailment_coefficient: f64,
+    pub max_unloading_ratio: f64,
+    pub max_wheelset_lateral_force_kn: f64,
     pub max_wheel_rail_force_kn: f64,
     pub max_soil_acc_m_s2: f64,
     pub track_soil_iterations_mean: f64,
@@ -504,9 +512,12 @@ fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &Rest
     };
     let records = &outcome.records;
     let body: Vec<&tttz_protocol::Series> = series(records, Role::Vehicle).filter(|s| s.name.ends_with("_body_acc")).collect();
+    let lateral: Vec<&tttz_protocol::Series> = series(records, Role::Vehicle).filter(|s| s.name.ends_with("_body_lateral_acc")).collect();
     let dt_v = record_dt(records, Role::Vehicle);
     let g = 9.81;
     let car_max: Vec<f64> = body.iter().map(|s| tttz_analysis::max_abs(&s.values)).collect();
+    let sperling = |s: &[&tttz_protocol::Series], d: tttz_analysis::Direction| -> Vec<f64> { s.iter().map(|s| if dt_v > 0.0 { tttz_analysis::sperling_index(&s.values, dt_v, d) } else { 0.0 }).collect() };
+    let max_of = |suffix: &str| series(records, Role::Vehicle).filter(|s| s.name.ends_with(suffix)).map(|s| tttz_analysis::max_abs(&s.values)).fold(0.0, f64::max);
     let summary = &outcome.summary;
     Ok(JumpRecord {
         step: k,
@@ -530,9 +541,15 @@ fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &Rest
         newton_iterations: rest.newton_iterations,
         car_body_max_acc_g: car_max.iter().map(|a| a / g).collect(),
         car_body_max_acc_m_s2: car_max,
-        sperling_vertical: body.iter().map(|s| if dt_v > 0.0 { tttz_analysis::sperling_index(&s.values, dt_v, tttz_analysis::Direction::Vertical) } else { 0.0 }).collect(),
+        sperling_vertical: sperling(&body, tttz_analysis::Direction::Vertical),
+        car_body_max_lateral_acc_g: lateral.iter().map(|s| tttz_analysis::max_abs(&s.values) / g).collect(),
+        sperling_lateral: sperling(&lateral, tttz_analysis::Direction::Lateral),
+        max_derailment_coefficient: max_of("_derailment_coefficient"),
+        max_unloading_ratio: series(records, Role::Vehicle).filter(|s| s.name.ends_with("_unloading_ratio")).map(|s| s.values.iter().cloned().fold(0.0, f64::max)).fold(0.0, f64::max),
+        max_wheelset_lateral_force_kn: series(records, Role::Vehicle).filter(|s| s.name.starts_with("wheelset") && s.name.ends_with("_lateral_force")).map(|s| tttz_analysis::max_abs(&s.values)).fold(0.0, f64::max) / 1e3,
+        // The vertical wheel loads (`wheel<i>_<side>_force`).
         max_wheel_rail_force_kn: series(records, Role::Vehicle)
-            .filter(|s| s.name.starts_with("wheel") && s.name.ends_with("_force"))
+            .filter(|s| s.name.starts_with("wheel") && (s.name.ends_with("_left_force") || s.name.ends_with("_right_force")))
             .map(|s| s.values.iter().cloned().fold(0.0, f64::max))
             .fold(0.0, f64::max)
             / 1e3,

@@ -12,6 +12,18 @@ use crate::Role;
 
 /// Contact force of each wheel on its rail, N, left and right wheels interleaved per wheelset.
 pub const WHEEL_RAIL_FORCE: &str = "wheel_rail_force";
+/// Lateral contact force of each wheel on its rail head, N, positive toward +y (the right),
+/// same order as [`WHEEL_RAIL_FORCE`]: the spatial train's normal and creep forces resolved
+/// laterally.
+pub const WHEEL_RAIL_LATERAL_FORCE: &str = "wheel_rail_lateral_force";
+/// Moment of each wheel's contact forces on its rail about the top of the rail head's centre line
+/// (the vertical force's lateral offset), N m, positive about +x (right-handed with x forward, z
+/// down); the track adds the lateral force's lever down to the rail's shear centre.
+pub const WHEEL_RAIL_ROLL_MOMENT: &str = "wheel_rail_roll_moment";
+/// Lateral displacement of the rail head under each wheel, m, positive toward +y.
+pub const RAIL_LATERAL_DISPLACEMENT: &str = "rail_lateral_displacement";
+/// Lateral velocity of the rail head under each wheel, m/s.
+pub const RAIL_LATERAL_VELOCITY: &str = "rail_lateral_velocity";
 /// x of each wheel's contact point, m (same order as [`WHEEL_RAIL_FORCE`]).
 pub const WHEEL_POSITION: &str = "wheel_position";
 /// Rail displacement under each wheel, m (same order as [`WHEEL_RAIL_FORCE`]).
@@ -55,11 +67,15 @@ pub struct Flow {
 
 /// Every flow of the process graph, in the order of one coupled step. The settlement node
 /// publishes nothing per step; its results come back with `Finish`.
-pub const FLOWS: [Flow; 10] = [
+pub const FLOWS: [Flow; 14] = [
     Flow { port: WHEEL_RAIL_FORCE, from: Role::Vehicle, to: Role::Track, quantity: Quantity::Force },
+    Flow { port: WHEEL_RAIL_LATERAL_FORCE, from: Role::Vehicle, to: Role::Track, quantity: Quantity::Force },
+    Flow { port: WHEEL_RAIL_ROLL_MOMENT, from: Role::Vehicle, to: Role::Track, quantity: Quantity::Force },
     Flow { port: WHEEL_POSITION, from: Role::Vehicle, to: Role::Track, quantity: Quantity::Position },
     Flow { port: RAIL_DISPLACEMENT, from: Role::Track, to: Role::Vehicle, quantity: Quantity::Displacement },
     Flow { port: RAIL_VELOCITY, from: Role::Track, to: Role::Vehicle, quantity: Quantity::Velocity },
+    Flow { port: RAIL_LATERAL_DISPLACEMENT, from: Role::Track, to: Role::Vehicle, quantity: Quantity::Displacement },
+    Flow { port: RAIL_LATERAL_VELOCITY, from: Role::Track, to: Role::Vehicle, quantity: Quantity::Velocity },
     Flow { port: TRACK_INTERFACE_DISPLACEMENT, from: Role::Track, to: Role::Soil, quantity: Quantity::Displacement },
     Flow { port: TRACK_INTERFACE_VELOCITY, from: Role::Track, to: Role::Soil, quantity: Quantity::Velocity },
     Flow { port: SOIL_INTERFACE_DISPLACEMENT, from: Role::Soil, to: Role::Track, quantity: Quantity::Displacement },

@@ -213,6 +213,35 @@ pub fn read_records(dir: &Path, role: &str) -> (Vec<f64>, Vec<Vec<f64>>) {
     (t, cols)
 }
 
+/// `records/<role>.csv` with its column names (the time column left out).
+pub struct Records {
+    pub t: Vec<f64>,
+    pub names: Vec<String>,
+    pub columns: Vec<Vec<f64>>,
+}
+
+impl Records {
+    pub fn read(dir: &Path, role: &str) -> Self {
+        let path = dir.join("records").join(format!("{role}.csv"));
+        let mut reader = csv::Reader::from_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let names = reader.headers().expect("csv header").iter().skip(1).map(str::to_string).collect();
+        let (t, columns) = read_records(dir, role);
+        Records { t, names, columns }
+    }
+
+    /// The columns whose name passes `pick`, cloned.
+    pub fn matching(&self, pick: impl Fn(&str) -> bool) -> Vec<Vec<f64>> {
+        self.names.iter().zip(&self.columns).filter(|(n, _)| pick(n)).map(|(_, c)| c.clone()).collect()
+    }
+
+    /// The vertical wheel-rail forces, N, of any CRH2 model (`wheel<i>_<side>_force_N`).
+    pub fn wheel_forces(&self) -> Vec<Vec<f64>> {
+        let forces = self.matching(|n| n.starts_with("wheel") && (n.ends_with("_left_force_N") || n.ends_with("_right_force_N")));
+        assert!(!forces.is_empty(), "no wheel force columns in {:?}", self.names);
+        forces
+    }
+}
+
 pub fn read_summary(dir: &Path) -> serde_json::Value {
     let path = dir.join("summary.json");
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -36,7 +36,7 @@ fn cases(dir: &Path) -> Vec<Case> {
         std::fs::write(&p, text).unwrap();
         p.display().to_string()
     };
-    let irregularity = |path: &str| replaced("irregularity = { kind = \"spectrum\", seed = 1, min_wavelength = 2.0, max_wavelength = 200.0 }", &format!("irregularity = {{ kind = \"csv\", path = \"{path}\" }}"));
+    let irregularity = |path: &str| replaced("irregularity = { kind = \"spectrum\", seed = 1, min_wavelength = 1.0, max_wavelength = 100.0 }", &format!("irregularity = {{ kind = \"csv\", path = \"{path}\" }}"));
     let not_executable = csv("soil-node-not-executable", "#!/bin/sh\n");
     let c = |name: &'static str, text: String, field: &'static str| Case { name, text, field };
     vec![
@@ -71,7 +71,7 @@ fn cases(dir: &Path) -> Vec<Case> {
         c("zero static strength", appended("[settlement.layers.body]\na_percent = 0.85\nb = 0.14\nm = 1.16\nstatic_strength = 0.0\n"), "settlement.layers.body.static_strength"),
         c("infinite contact stiffness", replaced("support_stiffness_per_area = 1.0e9", "support_stiffness_per_area = inf"), "interfaces.support_stiffness_per_area"),
         c("negative gravity", replaced("consist = [\"motor\"]", "consist = [\"motor\"]\ngravity = -9.81"), "vehicle.gravity"),
-        c("zero shortest wavelength", replaced("min_wavelength = 2.0", "min_wavelength = 0.0"), "vehicle.irregularity.min_wavelength"),
+        c("zero shortest wavelength", replaced("min_wavelength = 1.0", "min_wavelength = 0.0"), "vehicle.irregularity.min_wavelength"),
         c("negative coupling tolerance", replaced("max_iterations = 300\n", "max_iterations = 300\ntolerance = -1e-7\n"), "coupling.track_soil.tolerance"),
         // Impossible geometry.
         c("x_max below x_min", replaced("x_max = 34.0", "x_max = -10.0"), "soil.geometry.x_max"),

@@ -118,7 +118,7 @@ fn issue2_single_rate_cosimulation_equals_monolithic_newmark_and_quasi_newton_it
     println!("strongly coupled system, N_TM = 1");
     println!("scheme        track-soil it/instant  contact it/step  max rel. diff");
     let mut means = Vec::new();
-    for scheme in ["gauss-seidel", "aitken", "iqn-ils"] {
+    for scheme in ["gauss-seidel", "aitken", "iqn-ils", "block-broyden"] {
         let (ts, contact, worst) = run_and_compare(&scratch, scheme, &scenario(1, scheme));
         println!("{scheme:<13} {ts:>21.2}  {contact:>15.2}  {worst:.2e}");
         // One common step: the partitioned solution is the monolithic one.
@@ -126,14 +126,14 @@ fn issue2_single_rate_cosimulation_equals_monolithic_newmark_and_quasi_newton_it
         means.push(ts);
     }
     assert!(means[0] > 5.0, "the test system should be strongly coupled (Gauss-Seidel {:.2} iterations)", means[0]);
-    assert!(means[2] < means[1] && means[1] < means[0], "iterations per instant GS/Aitken/IQN-ILS: {means:?}");
+    assert!(means[2] < means[1] && means[1] < means[0], "iterations per instant GS/Aitken/IQN-ILS/block Broyden: {means:?}");
 }
 
 #[test]
 fn issue2_multi_rate_difference_to_monolithic_is_small_and_grows_with_n_tm() {
     let scratch = Scratch::new("issue2-multirate");
     println!("default system: scheme, N_TM, track-soil it/instant, contact it/step, max rel. diff");
-    for scheme in ["gauss-seidel", "aitken", "iqn-ils"] {
+    for scheme in ["gauss-seidel", "aitken", "iqn-ils", "block-broyden"] {
         let mut previous = 0.0;
         for n_tm in [1u32, 2, 4, 6] {
             let (ts, contact, worst) = run_and_compare(&scratch, &format!("{scheme}-{n_tm}"), &default_scenario(n_tm, scheme));

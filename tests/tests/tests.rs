@@ -4,5 +4,6 @@ mod check;
 mod coupling;
 mod faults;
 mod study;
+mod spatial;
 mod sweep;
 mod track;

@@ -2,10 +2,6 @@
 
 use tttz_tests::*;
 
-/// The wheel-rail force columns of a 3-car crh2 record (after the 9 car-body and bogie
-/// accelerations, before the 12 wheelset accelerations).
-const WHEEL_FORCES: std::ops::Range<usize> = 9..33;
-
 /// A constant load moving on a rail on the Winkler soil node (Fryba 1972): after the start
 /// transient has gone, the rail deflection under the load is `w0 / sqrt(1 - (v/v_cr)²)`.
 #[test]
@@ -102,9 +98,9 @@ fn issue3_multi_rate_keeps_peak_wheel_force_and_rail_deflection() {
         let out = s.dir.join(format!("n{n_tm}"));
         let f = run(&s.write(&format!("n{n_tm}.toml"), &text), &out);
         assert_eq!(f.code, Some(0), "N_TM = {n_tm}: {}", f.stderr);
-        let (_, vehicle) = read_records(&out, "vehicle");
+        let vehicle = Records::read(&out, "vehicle").wheel_forces();
         let (_, track) = read_records(&out, "track");
-        let force = vehicle[WHEEL_FORCES].iter().flat_map(|c| c.iter()).cloned().fold(f64::MIN, f64::max);
+        let force = vehicle.iter().flat_map(|c| c.iter()).cloned().fold(f64::MIN, f64::max);
         let rail = track[0].iter().cloned().fold(f64::MIN, f64::max);
         let summary = read_summary(&out);
         println!(
@@ -238,7 +234,7 @@ fn issue3_robin_and_displacement_exchanges_give_the_same_physics() {
             let out = s.dir.join(format!("{name}-{n_tm}"));
             let f = run(&s.write(&format!("{name}-{n_tm}.toml"), &text), &out);
             assert_eq!(f.code, Some(0), "{name}: {}", f.stderr);
-            let (_, vehicle) = read_records(&out, "vehicle");
+            let vehicle = Records::read(&out, "vehicle").wheel_forces();
             let (_, track) = read_records(&out, "track");
             let its = read_summary(&out)["track_soil"]["mean_iterations"].as_f64().unwrap();
             runs.push((name, vehicle, track, its));
@@ -247,10 +243,10 @@ fn issue3_robin_and_displacement_exchanges_give_the_same_physics() {
         let (_, v0, t0, _) = &runs[0];
         for (name, v, t, its) in &runs {
             // Wheel forces and the rail deflection at A.
-            let force_diff = v0[WHEEL_FORCES].iter().zip(&v[WHEEL_FORCES]).flat_map(|(a, b)| a.iter().zip(b)).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            let force_diff = v0.iter().zip(v).flat_map(|(a, b)| a.iter().zip(b)).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
             let rail_diff = t0[0].iter().zip(&t[0]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-            let (force_scale, rail_scale) = (peak(&v0[WHEEL_FORCES]), peak(&t0[..1]));
-            let peak_diff = ((peak(&v[WHEEL_FORCES]) - force_scale) / force_scale).abs().max(((peak(&t[..1]) - rail_scale) / rail_scale).abs());
+            let (force_scale, rail_scale) = (peak(v0), peak(&t0[..1]));
+            let peak_diff = ((peak(v) - force_scale) / force_scale).abs().max(((peak(&t[..1]) - rail_scale) / rail_scale).abs());
             println!(
                 "N_TM = {n_tm}, {name:>13}: track-soil iterations {its:.2}; wheel force differs by {:.2e}, rail deflection at A by {:.2e} (relative); peaks by {peak_diff:.2e}",
                 force_diff / force_scale,
@@ -273,14 +269,19 @@ fn issue3_robin_and_displacement_exchanges_give_the_same_physics() {
 #[test]
 fn issue3_inexact_contact_in_early_passes_gives_the_tight_solution() {
     let s = Scratch::new("forcing");
-    let base = train_at_point_a_on_winkler(0.024).replace("n_tm = 2 ", "n_tm = 6 ");
+    // Aitken contact, whose iteration count the forcing term lowers; block Broyden, the default,
+    // already converges the contact in about two passes either way.
+    let base = train_at_point_a_on_winkler(0.024)
+        .replace("n_tm = 2 ", "n_tm = 6 ")
+        .replace("[coupling.contact]\nscheme = \"block-broyden\"", "[coupling.contact]\nscheme = \"aitken\"");
+    assert!(base.contains("[coupling.contact]\nscheme = \"aitken\""));
     let mut runs = Vec::new();
     for forcing in ["0.0", "1.0e-2"] {
         let text = base.replace("[coupling.track_soil]\n", &format!("[coupling.track_soil]\ncontact_forcing = {forcing}\n"));
         let out = s.dir.join(format!("forcing-{forcing}"));
         let f = run(&s.write(&format!("forcing-{forcing}.toml"), &text), &out);
         assert_eq!(f.code, Some(0), "contact_forcing = {forcing}: {}", f.stderr);
-        let (_, vehicle) = read_records(&out, "vehicle");
+        let vehicle = Records::read(&out, "vehicle").wheel_forces();
         let (_, track) = read_records(&out, "track");
         let summary = read_summary(&out);
         let its = (summary["track_soil"]["mean_iterations"].as_f64().unwrap(), summary["contact"]["mean_iterations"].as_f64().unwrap());
@@ -288,7 +289,7 @@ fn issue3_inexact_contact_in_early_passes_gives_the_tight_solution() {
     }
     let peak = |c: &[Vec<f64>]| c.iter().flat_map(|x| x.iter()).fold(0.0f64, |m, x| m.max(x.abs()));
     let ((v0, t0, its0), (v1, t1, its1)) = (&runs[0], &runs[1]);
-    let force_diff = v0[WHEEL_FORCES].iter().zip(&v1[WHEEL_FORCES]).flat_map(|(a, b)| a.iter().zip(b)).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / peak(&v0[WHEEL_FORCES]);
+    let force_diff = v0.iter().zip(v1).flat_map(|(a, b)| a.iter().zip(b)).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / peak(v0);
     let rail_diff = t0[0].iter().zip(&t1[0]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / peak(&t0[..1]);
     println!("tight contact: {its0:?} (track-soil, contact iterations); inexact early passes: {its1:?}; wheel forces differ by {force_diff:.2e}, rail deflection at A by {rail_diff:.2e} (relative)");
     assert!(force_diff < 1e-5 && rail_diff < 1e-5, "wheel forces differ by {force_diff:e}, rail deflection by {rail_diff:e}");

@@ -10,6 +10,7 @@
 //! - [`slab_track`]: the solver (moving wheel loads, soil coupling, Newmark, static trials).
 
 pub mod assembly;
+pub mod lateral_rails;
 pub mod mesh;
 pub mod rest_on_settlement;
 pub mod section;

@@ -25,6 +25,8 @@ pub struct SlabTrackSection {
     pub filling: Filling,
     pub baseplate: Baseplate,
     pub support: Support,
+    /// The rails' lateral bending and torsion (with a spatial train).
+    pub lateral: crate::lateral_rails::LateralSection,
     /// x positions where rail, slab and baseplate responses are recorded, m (default: the
     /// paper's points A and B).
     pub monitors: Vec<f64>,
@@ -129,6 +131,7 @@ impl Default for SlabTrackSection {
             filling: Filling::default(),
             baseplate: Baseplate::default(),
             support: Support::default(),
+            lateral: Default::default(),
             monitors: vec![14.2, 31.7],
             // Light Rayleigh damping, 2% near 30 Hz and 300 Hz.
             rayleigh_alpha: 6.85,
@@ -254,6 +257,7 @@ impl SlabTrackSection {
         if dofs > MAX_DOFS {
             return Err(SolverError::config("track.length", format!("{:.0} m of track at {} elements per fastener would have about {dofs:.2e} DOFs, more than {MAX_DOFS:.0e}", self.length, self.rail_elements_per_fastener)));
         }
+        self.lateral.validate()?;
         self.newmark.validate().map_err(|r| SolverError::config("track.newmark", r))
     }
 }

@@ -19,6 +19,7 @@ use tttz_protocol::ports::*;
 use tttz_protocol::{CheckReport, NodeInfo, PortSpec, Setup, StudyReply, StudyRequest};
 
 use crate::assembly::{assemble, SupportPoint};
+use crate::lateral_rails::LateralRails;
 use crate::rest_on_settlement::RestingTrack;
 use crate::mesh::TrackMesh;
 use crate::section::SlabTrackSection;
@@ -54,6 +55,23 @@ pub struct SlabTrack {
     load: Vec<f64>,
     monitors: Vec<Monitor>,
     resting: RestingTrack,
+    /// The rails' lateral bending and torsion, with a spatial train (the vehicle publishes
+    /// lateral wheel loads); its own state history (no records).
+    lateral: Option<Lateral>,
+}
+
+/// The lateral rails and their state.
+struct Lateral {
+    rails: LateralRails,
+    history: History<State>,
+    load: Vec<f64>,
+    /// The current state's inertia and damping load, valid with the vertical one's.
+    history_load: Vec<f64>,
+}
+
+/// Length of the output vector.
+fn outputs_len(nw: usize, ns: usize, lateral: bool) -> usize {
+    2 * nw + 2 * ns + if lateral { 2 * nw } else { 0 }
 }
 
 fn dot(w: &[(usize, f64)], u: &[f64]) -> f64 {
@@ -67,6 +85,8 @@ struct Plan {
     mesh: TrackMesh,
     assembled: crate::assembly::Assembled,
     n_wheels: usize,
+    /// The vehicle publishes lateral wheel loads: the rails bend laterally and twist.
+    lateral: bool,
 }
 
 impl Plan {
@@ -91,7 +111,8 @@ impl Plan {
             }
         }
         let n_wheels = setup.upstream.iter().find(|p| p.name == WHEEL_RAIL_FORCE).map_or(0, |p| p.len);
-        Ok(Plan { section, support, mesh, assembled, n_wheels })
+        let lateral = setup.upstream.iter().any(|p| p.name == WHEEL_RAIL_LATERAL_FORCE);
+        Ok(Plan { section, support, mesh, assembled, n_wheels, lateral })
     }
 
     /// Memory of the node, bytes: 11 kB a DOF (the triplets of M, C and K, their banded factors,
@@ -109,7 +130,7 @@ impl Plan {
 pub fn check(setup: &Setup, rails_only: bool) -> Result<CheckReport, SolverError> {
     let plan = Plan::new(setup, rails_only)?;
     let memory_bytes = plan.memory_bytes(setup);
-    let (inputs, outputs) = ports(&plan.assembled.supports, &plan.support, plan.n_wheels);
+    let (inputs, outputs) = ports(&plan.assembled.supports, &plan.support, plan.n_wheels, plan.lateral);
     Ok(CheckReport {
         model: setup.model.clone(),
         dofs: plan.mesh.dofs,
@@ -126,8 +147,9 @@ fn describe(mesh: &TrackMesh, supports: usize) -> String {
     format!("{} DOFs, {} slabs, {} baseplate units, {} fasteners per rail, {} support points", mesh.dofs, mesh.slabs.len(), mesh.baseplates.len(), mesh.fasteners.len(), supports)
 }
 
-/// The track's ports: wheels in, rails out; the support points (with their geometry) both ways.
-fn ports(supports: &[SupportPoint], support: &SupportInterface, nw: usize) -> (Vec<PortSpec>, Vec<PortSpec>) {
+/// The track's ports: wheels in, rails out (laterally too, with `lateral`); the support points
+/// (with their geometry) both ways.
+fn ports(supports: &[SupportPoint], support: &SupportInterface, nw: usize, lateral: bool) -> (Vec<PortSpec>, Vec<PortSpec>) {
     let ns = supports.len();
     let with_points = |name: &str| PortSpec {
         name: name.into(),
@@ -137,20 +159,31 @@ fn ports(supports: &[SupportPoint], support: &SupportInterface, nw: usize) -> (V
         cells: None,
         support_areas: supports.iter().map(|p| p.support_area).collect(),
     };
-    let inputs = vec![PortSpec::new(WHEEL_RAIL_FORCE, nw), PortSpec::new(WHEEL_POSITION, nw)]
-        .into_iter()
-        .chain(match support.track_soil_exchange {
-            Exchange::Displacement => vec![with_points(SOIL_INTERFACE_DISPLACEMENT), with_points(SOIL_INTERFACE_VELOCITY)],
-            Exchange::Robin => vec![with_points(SOIL_INTERFACE_LOAD)],
-        })
-        .collect();
-    let outputs = vec![PortSpec::new(RAIL_DISPLACEMENT, nw), PortSpec::new(RAIL_VELOCITY, nw), with_points(TRACK_INTERFACE_DISPLACEMENT), with_points(TRACK_INTERFACE_VELOCITY)];
+    let wheels = |names: &[&str]| names.iter().map(|n| PortSpec::new(*n, nw)).collect::<Vec<_>>();
+    let mut inputs = wheels(&[WHEEL_RAIL_FORCE, WHEEL_POSITION]);
+    let mut outputs = wheels(&[RAIL_DISPLACEMENT, RAIL_VELOCITY]);
+    if lateral {
+        inputs.extend(wheels(&[WHEEL_RAIL_LATERAL_FORCE, WHEEL_RAIL_ROLL_MOMENT]));
+        outputs.extend(wheels(&[RAIL_LATERAL_DISPLACEMENT, RAIL_LATERAL_VELOCITY]));
+    }
+    inputs.extend(match support.track_soil_exchange {
+        Exchange::Displacement => vec![with_points(SOIL_INTERFACE_DISPLACEMENT), with_points(SOIL_INTERFACE_VELOCITY)],
+        Exchange::Robin => vec![with_points(SOIL_INTERFACE_LOAD)],
+    });
+    outputs.extend([with_points(TRACK_INTERFACE_DISPLACEMENT), with_points(TRACK_INTERFACE_VELOCITY)]);
     (inputs, outputs)
 }
 
 impl SlabTrack {
     pub fn new(setup: &Setup, rails_only: bool) -> Result<Self, SolverError> {
-        let Plan { section, support, mesh, assembled: a, n_wheels } = Plan::new(setup, rails_only)?;
+        let Plan { section, support, mesh, assembled: a, n_wheels, lateral } = Plan::new(setup, rails_only)?;
+        let lateral = if lateral {
+            let rails = LateralRails::new(&section, &mesh, setup.dt)?;
+            let n = rails.dofs;
+            Some(Lateral { history: History::new(rails.zeros(), vec![], vec![]), rails, load: vec![0.0; n], history_load: vec![0.0; n] })
+        } else {
+            None
+        };
         let resting = RestingTrack::new(&mesh, &a.m, &a.k_members, &a.supports, support.support_stiffness_per_area, section.gravity)?;
         let newmark = SparseNewmark::new(&a.m, &a.c, &a.k, section.newmark, setup.dt)
             .map_err(|source| SolverError::Numerics { model: "track", source })?;
@@ -183,6 +216,7 @@ impl SlabTrack {
             load: vec![0.0; n],
             monitors,
             resting,
+            lateral,
         })
     }
 
@@ -225,13 +259,14 @@ impl SlabTrack {
 impl Solver for SlabTrack {
     fn info(&self) -> NodeInfo {
         let (nw, ns) = (self.n_wheels, self.supports.len());
-        let (inputs, outputs) = ports(&self.supports, &self.support, nw);
+        let (inputs, outputs) = ports(&self.supports, &self.support, nw, self.lateral.is_some());
+        let lateral_dofs = self.lateral.as_ref().map_or(0, |l| l.rails.dofs);
         NodeInfo {
             model: self.model.clone(),
-            dofs: self.mesh.dofs,
+            dofs: self.mesh.dofs + lateral_dofs,
             inputs,
             outputs,
-            initial_output: vec![0.0; 2 * nw + 2 * ns],
+            initial_output: vec![0.0; outputs_len(nw, ns, self.lateral.is_some())],
             notes: vec![describe(&self.mesh, ns)],
         }
     }
@@ -240,7 +275,7 @@ impl Solver for SlabTrack {
         let (nw, ns) = (self.n_wheels, self.supports.len());
         let (forces, rest) = input.split_at(nw);
         let (positions, rest) = rest.split_at(nw);
-        let soil_in = rest;
+        let (lateral_in, soil_in) = rest.split_at(if self.lateral.is_some() { 2 * nw } else { 0 });
         self.load.iter_mut().for_each(|f| *f = 0.0);
         for (i, (&f, &x)) in forces.iter().zip(positions).enumerate() {
             if let Some(w) = self.mesh.rails[i % 2].interpolation(x, 0.0) {
@@ -258,7 +293,8 @@ impl Solver for SlabTrack {
             }
         }
         let (current, trial) = self.history.current_and_trial();
-        if dt != 0.0 && !self.history_load_valid {
+        let fresh_history = dt != 0.0 && !self.history_load_valid;
+        if fresh_history {
             self.history_load.iter_mut().for_each(|v| *v = 0.0);
             self.newmark.add_history_load(current, &mut self.history_load);
             self.history_load_valid = true;
@@ -269,11 +305,30 @@ impl Solver for SlabTrack {
         let s = self.history.trial();
         let (rail_u, rest) = output.split_at_mut(nw);
         let (rail_v, rest) = rest.split_at_mut(nw);
+        let (lateral_out, rest) = rest.split_at_mut(if self.lateral.is_some() { 2 * nw } else { 0 });
         let (track_u, track_v) = rest.split_at_mut(ns);
         for (i, &x) in positions.iter().enumerate() {
             let w = self.mesh.rails[i % 2].interpolation(x, 0.0);
             rail_u[i] = w.as_ref().map_or(0.0, |w| dot(w, &s.u));
             rail_v[i] = w.as_ref().map_or(0.0, |w| dot(w, &s.v));
+        }
+        if let Some(l) = &mut self.lateral {
+            l.load.iter_mut().for_each(|f| *f = 0.0);
+            for (i, &x) in positions.iter().enumerate() {
+                l.rails.add_wheel_load(i % 2, x, lateral_in[i], lateral_in[nw + i], &mut l.load);
+            }
+            let (current, trial) = l.history.current_and_trial();
+            if fresh_history {
+                l.history_load.iter_mut().for_each(|v| *v = 0.0);
+                l.rails.add_history_load(current, &mut l.history_load);
+            }
+            l.rails.advance(dt, current, Some(&l.history_load), &l.load, trial)?;
+            l.history.set_trial(t, vec![]);
+            let s = l.history.trial();
+            for (i, &x) in positions.iter().enumerate() {
+                lateral_out[i] = l.rails.head(i % 2, x, &s.u);
+                lateral_out[nw + i] = l.rails.head(i % 2, x, &s.v);
+            }
         }
         for (j, p) in self.supports.iter().enumerate() {
             track_u[j] = dot(&p.weights, &s.u);
@@ -286,22 +341,39 @@ impl Solver for SlabTrack {
 
     fn accept(&mut self) -> Result<(), SolverError> {
         self.history_load_valid = false;
+        if let Some(l) = &mut self.lateral {
+            l.history.accept()?;
+        }
         self.history.accept()
     }
     fn commit(&mut self) -> Result<(), SolverError> {
         self.history_load_valid = false;
+        if let Some(l) = &mut self.lateral {
+            l.history.commit()?;
+        }
         self.history.commit()
     }
     fn rollback(&mut self) {
         self.history_load_valid = false;
+        if let Some(l) = &mut self.lateral {
+            l.history.rollback();
+        }
         self.history.rollback()
     }
     fn checkpoint(&mut self) -> Result<Vec<u8>, SolverError> {
-        self.history.checkpoint()
+        let lateral = self.lateral.as_ref().map(|l| l.history.checkpoint()).transpose()?;
+        bincode::serde::encode_to_vec((self.history.checkpoint()?, lateral), bincode::config::standard()).map_err(|e| SolverError::Checkpoint { what: "track", reason: e.to_string() })
     }
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError> {
         self.history_load_valid = false;
-        self.history.restore(bytes)
+        let ((vertical, lateral), _): ((Vec<u8>, Option<Vec<u8>>), usize) =
+            bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| SolverError::Checkpoint { what: "track", reason: format!("cannot be read: {e}") })?;
+        match (&mut self.lateral, lateral) {
+            (Some(l), Some(bytes)) => l.history.restore(&bytes)?,
+            (None, None) => {}
+            _ => return Err(SolverError::Checkpoint { what: "track", reason: "the checkpoint's lateral rails do not match the track's".into() }),
+        }
+        self.history.restore(&vertical)
     }
     fn records(&mut self) -> tttz_protocol::Records {
         self.history.records()

@@ -17,28 +17,58 @@ use tttz_protocol::Role;
 use crate::hertz::Hertz;
 use crate::irregularity::IrregularitySection;
 
-/// One car type: Tables A.1 (motor car) and A.2 (trailer) of the paper. Stiffness and damping
-/// per axle box (primary) and per bogie side (secondary), the convention of Zhai (2020) for
-/// CRH2 data, which the paper's tables do not state.
+/// One car type: Tables A.1 (motor car) and A.2 (trailer) of the paper, every row, and what the
+/// spatial car needs that the tables do not give (lateral and anti-yaw dampers, heights; their
+/// sources at each field and in README.md). Stiffness and damping per axle box (primary) and
+/// per bogie side (secondary), the convention of Zhai (2020) for CRH2 data, which the paper's
+/// tables do not state. Inertias about the car's axes: X along the track (roll), Y lateral
+/// (pitch; the wheelset's spin), Z vertical (yaw).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CarParameters {
     /// kg.
     pub body_mass: f64,
-    /// kg m², about the lateral axis (pitch) and the longitudinal axis (roll).
+    /// kg m², about the lateral axis (pitch), the longitudinal axis (roll), the vertical axis (yaw).
     pub body_pitch_inertia: f64,
     pub body_roll_inertia: f64,
+    pub body_yaw_inertia: f64,
     pub bogie_mass: f64,
     pub bogie_pitch_inertia: f64,
     pub bogie_roll_inertia: f64,
+    pub bogie_yaw_inertia: f64,
     pub wheelset_mass: f64,
     pub wheelset_roll_inertia: f64,
-    /// N/m and N s/m per axle box.
+    pub wheelset_yaw_inertia: f64,
+    /// About the axle (Y): the spin's gyroscopic coupling of roll and yaw.
+    pub wheelset_spin_inertia: f64,
+    /// Vertical (Z) stiffness and damping per axle box, N/m and N s/m.
     pub primary_stiffness: f64,
     pub primary_damping: f64,
-    /// N/m and N s/m per bogie side.
+    /// Longitudinal (X) and lateral (Y) stiffness and damping per axle box (the tables give the
+    /// stiffness; the damping is not given: none longitudinally and 10 kN s/m laterally, as in
+    /// the CRH-type data of Xia et al. 2019, Table 2: README "Assumed parameters").
+    pub primary_stiffness_x: f64,
+    pub primary_stiffness_y: f64,
+    pub primary_damping_x: f64,
+    pub primary_damping_y: f64,
+    /// Vertical (Z) stiffness and damping per bogie side (air spring).
     pub secondary_stiffness: f64,
     pub secondary_damping: f64,
+    /// Longitudinal (X) and lateral (Y) stiffness per bogie side, the lateral damping per bogie
+    /// side (the table's secondary Y damping: the lateral damper).
+    pub secondary_stiffness_x: f64,
+    pub secondary_stiffness_y: f64,
+    pub secondary_damping_y: f64,
+    /// Anti-yaw damper per bogie side, N s/m, and its lateral half spacing, m (not in the
+    /// tables; README "Assumed parameters").
+    pub anti_yaw_damping: f64,
+    pub anti_yaw_half_spacing: f64,
+    /// Heights, m (not in the tables): the car body's centre of gravity above the secondary
+    /// suspension, the secondary suspension above the bogie frame's centre of gravity, the bogie
+    /// frame's centre of gravity above the axles (the primary suspension acts at axle height).
+    pub body_cg_above_secondary: f64,
+    pub secondary_above_bogie_cg: f64,
+    pub bogie_cg_above_axle: f64,
     /// Half distance between bogie centres, m.
     pub half_bogie_spacing: f64,
     /// Half wheelbase of a bogie, m.
@@ -48,21 +78,37 @@ pub struct CarParameters {
 }
 
 impl CarParameters {
-    /// Table A.1.
+    /// Table A.1 (and the assumptions for what it does not give).
     pub fn motor() -> Self {
         CarParameters {
             body_mass: 48000.0,
             body_pitch_inertia: 2.7e6,
             body_roll_inertia: 1.15e5,
+            body_yaw_inertia: 2.7e6,
             bogie_mass: 3200.0,
             bogie_pitch_inertia: 7200.0,
             bogie_roll_inertia: 3200.0,
+            bogie_yaw_inertia: 6800.0,
             wheelset_mass: 2400.0,
             wheelset_roll_inertia: 1200.0,
+            wheelset_yaw_inertia: 1200.0,
+            wheelset_spin_inertia: 200.0,
             primary_stiffness: 1.04e6,
             primary_damping: 3.0e4,
+            primary_stiffness_x: 9.0e6,
+            primary_stiffness_y: 3.0e6,
+            primary_damping_x: 0.0,
+            primary_damping_y: PRIMARY_LATERAL_DAMPING,
             secondary_stiffness: 0.4e6,
             secondary_damping: 4.0e4,
+            secondary_stiffness_x: 0.24e6,
+            secondary_stiffness_y: 0.24e6,
+            secondary_damping_y: 3.0e4,
+            anti_yaw_damping: ANTI_YAW_DAMPING,
+            anti_yaw_half_spacing: ANTI_YAW_HALF_SPACING,
+            body_cg_above_secondary: BODY_CG_ABOVE_SECONDARY,
+            secondary_above_bogie_cg: SECONDARY_ABOVE_BOGIE_CG,
+            bogie_cg_above_axle: BOGIE_CG_ABOVE_AXLE,
             half_bogie_spacing: 8.6875,
             half_wheelbase: 1.25,
             wheel_radius: 0.46,
@@ -77,11 +123,17 @@ impl CarParameters {
             bogie_mass: 2400.0,
             bogie_pitch_inertia: 2200.0,
             bogie_roll_inertia: 1800.0,
+            bogie_yaw_inertia: 2800.0,
             wheelset_roll_inertia: 1100.0,
+            wheelset_yaw_inertia: 1100.0,
             primary_stiffness: 0.7e6,
             primary_damping: 4.0e4,
+            primary_stiffness_y: 5.0e6,
             secondary_stiffness: 0.3e6,
             secondary_damping: 4.5e4,
+            secondary_stiffness_x: 0.28e6,
+            secondary_stiffness_y: 0.28e6,
+            secondary_damping_y: 2.5e4,
             ..CarParameters::motor()
         }
     }
@@ -91,6 +143,20 @@ impl CarParameters {
         self.body_mass + 2.0 * self.bogie_mass + 4.0 * self.wheelset_mass
     }
 }
+
+/// What Tables A.1 and A.2 do not give, from the parameter table of a Chinese high-speed
+/// (CRH-type) vehicle whose geometry matches the paper's (primary and secondary half spacings
+/// 1.0 and 1.23 m, contact half spacing 0.7465 m): "Numerical investigation into the critical
+/// speed and frequency of the hunting motion in railway vehicle system", Mathematical
+/// Problems in Engineering 2019, art. 7163732, Table 2 (README "Assumed parameters"):
+/// the anti-yaw damper per bogie side (its first stage, linear; the series stiffness of
+/// 10 MN/m left out) at 1.35 m, the primary lateral damping per axle box, and the heights.
+pub const ANTI_YAW_DAMPING: f64 = 3.0e5;
+pub const ANTI_YAW_HALF_SPACING: f64 = 1.35;
+pub const PRIMARY_LATERAL_DAMPING: f64 = 1.0e4;
+pub const BODY_CG_ABOVE_SECONDARY: f64 = 0.852;
+pub const SECONDARY_ABOVE_BOGIE_CG: f64 = 0.162;
+pub const BOGIE_CG_ABOVE_AXLE: f64 = 0.148;
 
 /// `[vehicle]` with `model = "crh2"`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -119,6 +185,8 @@ pub struct Crh2Section {
     pub motor: CarParameters,
     pub trailer: CarParameters,
     pub irregularity: IrregularitySection,
+    /// Wheel-rail contact of the spatial car (`model = "crh2"`): profiles, placement, creep.
+    pub contact: crate::wheel_rail::ContactSection,
     /// A further rail profile added to `irregularity`: the rail deformation the settled soil
     /// causes (written by the jump-step study before each passage, paper section 4.1 Step 5).
     /// A CSV file with columns `x_m`, `left_m`, `right_m` (positive downward), or none.
@@ -148,6 +216,7 @@ impl Default for Crh2Section {
             trailer: CarParameters::trailer(),
             divergence_force_ratio: 10.0,
             irregularity: IrregularitySection::default(),
+            contact: crate::wheel_rail::ContactSection::default(),
             settlement_irregularity: None,
             newmark: NewmarkParameters::default(),
         }
@@ -176,8 +245,32 @@ impl CarParameters {
         ] {
             section::positive(f(name), v)?;
         }
-        section::non_negative(f("primary_damping"), self.primary_damping)?;
-        section::non_negative(f("secondary_damping"), self.secondary_damping)?;
+        for (name, v) in [
+            ("body_yaw_inertia", self.body_yaw_inertia),
+            ("bogie_yaw_inertia", self.bogie_yaw_inertia),
+            ("wheelset_yaw_inertia", self.wheelset_yaw_inertia),
+            ("wheelset_spin_inertia", self.wheelset_spin_inertia),
+            ("primary_stiffness_x", self.primary_stiffness_x),
+            ("primary_stiffness_y", self.primary_stiffness_y),
+            ("secondary_stiffness_x", self.secondary_stiffness_x),
+            ("secondary_stiffness_y", self.secondary_stiffness_y),
+            ("anti_yaw_half_spacing", self.anti_yaw_half_spacing),
+        ] {
+            section::positive(f(name), v)?;
+        }
+        for (name, v) in [
+            ("primary_damping", self.primary_damping),
+            ("secondary_damping", self.secondary_damping),
+            ("primary_damping_x", self.primary_damping_x),
+            ("primary_damping_y", self.primary_damping_y),
+            ("secondary_damping_y", self.secondary_damping_y),
+            ("anti_yaw_damping", self.anti_yaw_damping),
+            ("body_cg_above_secondary", self.body_cg_above_secondary),
+            ("secondary_above_bogie_cg", self.secondary_above_bogie_cg),
+            ("bogie_cg_above_axle", self.bogie_cg_above_axle),
+        ] {
+            section::non_negative(f(name), v)?;
+        }
         if self.half_wheelbase >= self.half_bogie_spacing {
             return Err(SolverError::config(f("half_wheelbase"), format!("{} m: the two bogies of a car would overlap (half_bogie_spacing {} m)", self.half_wheelbase, self.half_bogie_spacing)));
         }
@@ -188,7 +281,10 @@ impl CarParameters {
 impl Crh2Section {
     /// Parse and check `[vehicle]`; every error names its field.
     pub fn parse(text: &str) -> Result<Self, SolverError> {
-        let s: Crh2Section = section::parse(Role::Vehicle.as_str(), text)?;
+        // A car type given in part keeps its table's values for the rest.
+        let defaults = [("motor".to_string(), section::as_table(&CarParameters::motor())), ("trailer".to_string(), section::as_table(&CarParameters::trailer()))];
+        let text = section::fill_named_tables(Role::Vehicle.as_str(), text, "", &defaults)?;
+        let s: Crh2Section = section::parse(Role::Vehicle.as_str(), &text)?;
         s.validate()?;
         Ok(s)
     }
@@ -225,6 +321,7 @@ impl Crh2Section {
             Hertz::new(&self.tread, self.hertz_constant, car.wheel_radius)?;
         }
         self.irregularity.validate("vehicle.irregularity")?;
+        self.contact.validate("vehicle.contact")?;
         self.newmark.validate().map_err(|r| SolverError::config("vehicle.newmark", r))
     }
 

@@ -28,7 +28,8 @@ impl Hertz {
         if delta <= 0.0 {
             return (0.0, 0.0);
         }
-        let p = (delta / self.g).powf(1.5);
+        let x = delta / self.g;
+        let p = x * x.sqrt(); // x^(3/2), cheaper than powf in the contact's inner loop
         (p, 1.5 * p / delta)
     }
 

@@ -48,8 +48,7 @@ impl Plan {
     /// Everything `Check` and `Setup` refuse, before anything is built.
     fn new(setup: &Setup) -> Result<Self, SolverError> {
         let section = Crh2Section::parse(&setup.section)?;
-        let (first, last) = crate::crh2::wheel_span(&section);
-        let x_range = (last - 1.0, first + section.speed * setup.duration + 1.0);
+        let x_range = wheel_range(&section, setup.duration);
         let (points, grid_bytes, seconds) = section.irregularity.cost(x_range.0, x_range.1);
         let mut grid_bytes = grid_bytes;
         if let IrregularitySection::Csv { path } = &section.irregularity {
@@ -73,13 +72,19 @@ impl Plan {
     }
 }
 
-/// `Check` of `model = "crh2"`.
+/// The x range the wheels cover over a run of `duration`, with a metre to spare, m.
+pub fn wheel_range(section: &Crh2Section, duration: f64) -> (f64, f64) {
+    let (first, last) = crate::crh2::wheel_span(section);
+    (last - 1.0, first + section.speed * duration + 1.0)
+}
+
+/// `Check` of `model = "crh2_vertical"` (and the vertical part of `"crh2"`'s).
 pub fn check(setup: &Setup) -> Result<CheckReport, SolverError> {
     let plan = Plan::new(setup)?;
     let model = TrainModel::new(&plan.section, setup.dt.max(1e-12))?;
     let (inputs, outputs) = ports(&plan.section, &model, setup.duration);
     Ok(CheckReport {
-        model: "crh2".into(),
+        model: "crh2_vertical".into(),
         dofs: plan.dofs,
         memory_bytes: plan.memory_bytes,
         setup_seconds: Some(plan.setup_seconds),
@@ -220,7 +225,7 @@ impl Solver for Train {
         }
         let (inputs, outputs) = ports(&self.section, &self.model, self.duration);
         NodeInfo {
-            model: "crh2".into(),
+            model: "crh2_vertical".into(),
             dofs: self.model.m.nrows(),
             inputs,
             outputs,
@@ -237,6 +242,7 @@ impl Solver for Train {
         let m = &self.model;
         let s0 = self.history.current();
         let mut u = DVector::from_column_slice(&s0.u);
+        let mut fault = None;
         let state = if dt == 0.0 {
             // Static: K u + contact = gravity, from the statically determinate solution of a
             // symmetric car on a level rail (every wheel in contact) as the first guess.
@@ -267,7 +273,7 @@ impl Solver for Train {
             let (u0, v0, a0) = (DVector::from_column_slice(&s0.u), DVector::from_column_slice(&s0.v), DVector::from_column_slice(&s0.a));
             let rhs = &m.gravity + &m.m * (&u0 * k.c0 + &v0 * k.c2 + &a0 * k.c3) + &m.c * (&u0 * k.c1 + &v0 * k.c4 + &a0 * k.c5);
             let forces = self.newton(&self.k_eff, &rhs, &rail, &mut u, t)?;
-            self.check_divergence(&forces, t)?;
+            fault = self.check_divergence(&forces, t).err();
             self.forces = forces;
             let mut s1 = State { u: u.as_slice().to_vec(), v: vec![0.0; u.len()], a: vec![0.0; u.len()] };
             for i in 0..u.len() {
@@ -284,6 +290,9 @@ impl Solver for Train {
         let sample = self.sample(&state, &self.forces);
         *self.history.trial_mut() = state;
         self.history.set_trial(t, sample);
+        if let Some(fault) = fault {
+            self.history.set_trial_fault(fault);
+        }
         Ok(())
     }
 
@@ -380,7 +389,9 @@ mod tests {
         let (mut train, nw, mut out) = motor_car_at_rest();
         let mut rail = vec![0.0; 2 * nw];
         rail[0] = -5e-2;
-        let e = train.trial(1e-4, 1e-4, &rail, &mut out).unwrap_err().to_string();
+        // A wild iterate of a coupling iteration is not yet a divergence: accepting it is.
+        train.trial(1e-4, 1e-4, &rail, &mut out).unwrap();
+        let e = train.accept().unwrap_err().to_string();
         assert!(e.contains("diverged") && e.contains("wheel 0") && e.contains("divergence_force_ratio"), "{e}");
     }
 

@@ -5,6 +5,8 @@
 //! once. Each scheme turns the pair `(x_k, H(x_k))` into the next iterate:
 //! - [`gauss_seidel`]: `x_{k+1} = H(x_k)` (optionally under-relaxed), what the paper does;
 //! - [`aitken`]: dynamic relaxation (Irons and Tuck 1969; Küttler and Wall 2008);
+//! - [`block_broyden`]: quasi-Newton with one learned inverse-Jacobian block per contact
+//!   (the i-th entries of all ports), carried across instants;
 //! - [`iqn_ils`]: interface quasi-Newton with inverse Jacobian from a least-squares model
 //!   (Degroote, Bathe and Vierendeels 2009), reusing previous instants' columns.
 //!
@@ -12,6 +14,7 @@
 //! weigh alike in the least-squares problems.
 
 pub mod aitken;
+pub mod block_broyden;
 pub mod convergence;
 pub mod gauss_seidel;
 pub mod iqn_ils;
@@ -26,6 +29,7 @@ pub use convergence::Convergence;
 pub enum Scheme {
     GaussSeidel,
     Aitken,
+    BlockBroyden,
     IqnIls,
 }
 
@@ -34,6 +38,7 @@ impl Scheme {
         match self {
             Scheme::GaussSeidel => "gauss-seidel",
             Scheme::Aitken => "aitken",
+            Scheme::BlockBroyden => "block-broyden",
             Scheme::IqnIls => "iqn-ils",
         }
     }
@@ -76,6 +81,13 @@ pub struct CouplingSettings {
     /// pass that converges the track-soil interface always has the contact converged to its
     /// own tolerance (a loose pass that converges is run again tightly). 0: every pass tight.
     pub contact_forcing: f64,
+    /// Aitken: one relaxation factor per interface port (e.g. vertical force, lateral force,
+    /// roll moment) instead of one for the whole vector (`false`, the classical scheme). Default
+    /// on for the contact, off for the track-soil interface, whose velocities are iterated but
+    /// not tested: a factor of their own would let them lag behind the tested displacements.
+    pub aitken_per_port: bool,
+    /// Aitken: start each instant from the previous instant's factors instead of `relaxation`.
+    pub aitken_carry: bool,
 }
 
 impl Default for CouplingSettings {
@@ -90,16 +102,20 @@ impl Default for CouplingSettings {
             reuse: 8,
             filter: 1e-6,
             contact_forcing: 1e-2,
+            aitken_per_port: false,
+            aitken_carry: true,
         }
     }
 }
 
 impl CouplingSettings {
-    /// Defaults of the contact interface: forces in N, Aitken relaxation (on the CRH2 / slab
-    /// track case it needs 4.5 track solves per step where IQN-ILS needs 15 and Gauss-Seidel 6.8:
-    /// the nonlinear contact makes reused secants stale).
+    /// Defaults of the contact interface: forces in N, block Broyden. On the first 0.1 s of the
+    /// default passage (track solves per vehicle-track step, all track-soil passes counted):
+    /// spatial train 2.21 (Aitken with one factor reset every step 3.98, Aitken per port and
+    /// carried 2.58, IQN-ILS 3.8-4.0: the nonlinear contact makes its reused secants stale);
+    /// vertical train 1.65 (Aitken reset 2.02, per port and carried 1.65).
     pub fn contact_default() -> Self {
-        CouplingSettings { scheme: Scheme::Aitken, absolute_tolerance: 1e-6, contact_forcing: 0.0, ..Default::default() }
+        CouplingSettings { scheme: Scheme::BlockBroyden, absolute_tolerance: 1e-6, contact_forcing: 0.0, aitken_per_port: true, ..Default::default() }
     }
 
     pub fn validate(&self, field: &str) -> Result<(), (String, String)> {
@@ -128,10 +144,20 @@ impl CouplingSettings {
         Ok(())
     }
 
-    pub fn build(&self) -> Box<dyn Accelerator> {
+    /// The scheme's accelerator for an interface whose ports take the entry ranges `ports`.
+    pub fn build(&self, ports: &[std::ops::Range<usize>]) -> Box<dyn Accelerator> {
         match self.scheme {
             Scheme::GaussSeidel => Box::new(gauss_seidel::GaussSeidel::new(self.relaxation)),
-            Scheme::Aitken => Box::new(aitken::Aitken::new(self.relaxation)),
+            Scheme::Aitken => {
+                let groups = if self.aitken_per_port { ports.to_vec() } else { Vec::new() };
+                Box::new(aitken::Aitken::grouped(self.relaxation, groups, self.aitken_carry))
+            }
+            Scheme::BlockBroyden => {
+                // Block b: entry b of every port that has one (one block per contact).
+                let longest = ports.iter().map(|r| r.len()).max().unwrap_or(0);
+                let blocks = (0..longest).map(|b| ports.iter().filter(|r| b < r.len()).map(|r| r.start + b).collect()).collect();
+                Box::new(block_broyden::BlockBroyden::new(self.relaxation, blocks))
+            }
             Scheme::IqnIls => Box::new(iqn_ils::IqnIls::new(self.relaxation, self.reuse, self.filter)),
         }
     }

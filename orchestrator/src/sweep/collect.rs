@@ -58,7 +58,8 @@ pub fn outputs_of(sweep: &Sweep) -> Result<Vec<String>, ScenarioError> {
                     return Err(ScenarioError { field: format!("outputs[{i}]"), reason: format!("unknown output `{o}`; the outputs: {}, node_seconds.<role>, summary.<path>", NAMED.join(", ")) });
                 }
             }
-            Ok(list.clone())
+            // The table has these columns anyway.
+            Ok(list.iter().filter(|o| o.as_str() != "wall_seconds").cloned().collect())
         }
         None => {
             let base = Scenario::parse(&sweep.base_text, sweep.base_dir.clone()).ok();

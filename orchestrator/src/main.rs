@@ -87,7 +87,8 @@ enum Cmd {
 /// that name, else an error listing the built-in names (exit status 2). No argument: `default`.
 fn load(file: Option<&std::path::Path>) -> Result<Scenario, ExitCode> {
     let Some(f) = file else { return Ok(Scenario::default_scenario()) };
-    let result = if f.exists() {
+    // A folder of the built-in's name (a results folder, say) does not hide the built-in.
+    let result = if f.is_file() || (f.exists() && f.to_str().and_then(built_in).is_none()) {
         Scenario::from_file(f)
     } else if let Some(text) = f.to_str().and_then(built_in) {
         Scenario::parse(text, PathBuf::from("."))
@@ -105,7 +106,7 @@ fn load(file: Option<&std::path::Path>) -> Result<Scenario, ExitCode> {
 /// `orchestrator sweep FILE|NAME`.
 fn sweep(file: &std::path::Path, out: Option<PathBuf>, jobs: Option<usize>, slurm: bool) -> ExitCode {
     use orchestrator::sweep::{built_in_sweep, run_sweep, Sweep, SweepOptions, SweepOutcome};
-    let parsed = if file.exists() {
+    let parsed = if file.is_file() || (file.exists() && file.to_str().and_then(built_in_sweep).is_none()) {
         Sweep::from_file(file)
     } else if let Some(text) = file.to_str().and_then(built_in_sweep) {
         Sweep::parse(text, PathBuf::from("."))

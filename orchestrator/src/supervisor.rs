@@ -345,6 +345,9 @@ pub fn reap(run: &RunId) {
 impl Supervisor {
     pub fn new(run: RunId) -> Result<Self, RunError> {
         install_signal_handler();
+        for orphan in tttz_protocol::cleanup::remove_orphaned_runs(Duration::from_secs(30)) {
+            tracing::warn!(run = %orphan, "removed the iceoryx2 files of an earlier run that no process owns");
+        }
         tracing::info!(run = %run, "run started");
         let reaper = spawn_reaper(&run);
         let iox = link::create_node(&run, None).map_err(|source| RunError::Protocol { role: Role::Track, source })?;

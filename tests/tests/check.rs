@@ -175,6 +175,15 @@ fn issue14_unknown_scenario_name_lists_the_built_in_ones() {
     }
 }
 
+/// A folder of a built-in scenario's name (a results folder) does not hide the built-in.
+#[test]
+fn issue14_a_folder_named_like_a_built_in_scenario_does_not_hide_it() {
+    let scratch = Scratch::new("builtin-folder");
+    std::fs::create_dir_all(scratch.dir.join("chains")).unwrap();
+    let out = std::process::Command::new(binary("orchestrator")).args(["check", "chains"]).current_dir(&scratch.dir).output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
 /// Every numeric leaf of a TOML value: its path (table keys and array indices).
 fn numeric_paths(v: &toml::Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
     match v {

@@ -242,11 +242,11 @@ impl Irregularity {
                 let stream = |k: u64| seed.wrapping_mul(8).wrapping_add(4 + k);
                 let z_v = sample(&VERTICAL, stream(0), band, harmonics, scale, g);
                 let c = sample(&CROSS_LEVEL, stream(1), band, harmonics, scale, g);
-                let rails = [z_v.iter().zip(&c).map(|(z, c)| z + c / 2.0).collect(), z_v.iter().zip(&c).map(|(z, c)| z - c / 2.0).collect()];
+                let rails = rails_from_mean_and_difference(&z_v, &c, 1.0);
                 let lateral = if lateral {
                     let y_a = sample(&ALIGNMENT, stream(2), band, harmonics, scale, g);
                     let gauge = sample(&GAUGE, stream(3), band, harmonics, scale, g);
-                    [y_a.iter().zip(&gauge).map(|(y, g)| y - g / 2.0).collect(), y_a.iter().zip(&gauge).map(|(y, g)| y + g / 2.0).collect()]
+                    rails_from_mean_and_difference(&y_a, &gauge, -1.0)
                 } else {
                     [vec![], vec![]]
                 };
@@ -261,26 +261,40 @@ impl Irregularity {
         }
     }
 
-    /// Read columns `x_m`, `left_m`, `right_m` and, if there, `lateral_left_m`,
-    /// `lateral_right_m` (by their header names; any order, other columns ignored), x strictly
-    /// increasing, every value finite. Unevenly spaced x is interpolated linearly onto the
-    /// smallest spacing. Errors name `field` and the file.
+    /// Read either the rails, columns `x_m`, `left_m`, `right_m` and, if there,
+    /// `lateral_left_m`, `lateral_right_m`; or the four irregularities of TB/T 3352, columns
+    /// `x_m`, `profile_m`, `alignment_m`, `cross_level_m`, `gauge_m`, built into the rails as
+    /// the sampled spectra are (module docs). Columns by their header names, in any order, other
+    /// columns ignored; x strictly increasing, every value finite. Unevenly spaced x is
+    /// interpolated linearly onto the smallest spacing. Errors name `field` and the file.
     pub fn from_csv(path: &str, field: &str) -> Result<Self, SolverError> {
         let bad = |why: String| SolverError::config(field, format!("{path}: {why}"));
         let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
         let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
         let find = |name: &str| headers.iter().position(|h| h.trim() == name);
+        let found = || headers.iter().collect::<Vec<_>>().join(", ");
+        const COMPONENTS: [&str; 4] = ["profile_m", "alignment_m", "cross_level_m", "gauge_m"];
+        let components = find("left_m").is_none() && COMPONENTS.iter().any(|c| find(c).is_some());
         let column = |name: &str| {
-            find(name).ok_or_else(|| bad(format!("has no column `{name}` (it needs x_m, left_m, right_m; found {})", headers.iter().collect::<Vec<_>>().join(", "))))
+            let needs = if components { "x_m, profile_m, alignment_m, cross_level_m, gauge_m" } else { "x_m, left_m, right_m" };
+            find(name).ok_or_else(|| bad(format!("has no column `{name}` (it needs {needs}; found {})", found())))
         };
-        let mut columns = vec![column("x_m")?, column("left_m")?, column("right_m")?];
-        let lateral = match (find("lateral_left_m"), find("lateral_right_m")) {
-            (Some(l), Some(r)) => {
-                columns.extend([l, r]);
-                true
+        let mut columns = vec![column("x_m")?];
+        let lateral = if components {
+            for c in COMPONENTS {
+                columns.push(column(c)?);
             }
-            (None, None) => false,
-            _ => return Err(bad("gives one of lateral_left_m and lateral_right_m without the other".into())),
+            true
+        } else {
+            columns.extend([column("left_m")?, column("right_m")?]);
+            match (find("lateral_left_m"), find("lateral_right_m")) {
+                (Some(l), Some(r)) => {
+                    columns.extend([l, r]);
+                    true
+                }
+                (None, None) => false,
+                _ => return Err(bad("gives one of lateral_left_m and lateral_right_m without the other".into())),
+            }
         };
         let mut values: Vec<Vec<f64>> = vec![Vec::new(); columns.len()];
         for (line, row) in reader.records().enumerate() {
@@ -304,8 +318,12 @@ impl Irregularity {
             return Err(bad(format!("x_m is spaced unevenly down to {dx} m: {n} points on an even grid, more than {MAX_GRID}")));
         }
         let grid = |v: &[f64]| if even { v.to_vec() } else { (0..n).map(|k| interpolate(xs, v, xs[0] + k as f64 * dx)).collect() };
-        let rails = [grid(&values[1]), grid(&values[2])];
-        let lateral = if lateral { [grid(&values[3]), grid(&values[4])] } else { [vec![], vec![]] };
+        let (rails, lateral) = if components {
+            let [z_v, y_a, c, g] = [1, 2, 3, 4].map(|k| grid(&values[k]));
+            (rails_from_mean_and_difference(&z_v, &c, 1.0), rails_from_mean_and_difference(&y_a, &g, -1.0))
+        } else {
+            ([grid(&values[1]), grid(&values[2])], if lateral { [grid(&values[3]), grid(&values[4])] } else { [vec![], vec![]] })
+        };
         Ok(Irregularity { x0: xs[0], dx, rails, lateral })
     }
 
@@ -352,6 +370,13 @@ impl Irregularity {
     pub fn dx(&self) -> f64 {
         self.dx
     }
+}
+
+/// Left and right rail from their mean and difference: `mean + sign d/2` and `mean - sign d/2`
+/// (vertical: profile and cross level, sign +1, c > 0 lowers the left rail; lateral:
+/// alignment and gauge, sign -1, g > 0 moves the rails apart).
+fn rails_from_mean_and_difference(mean: &[f64], difference: &[f64], sign: f64) -> [Vec<f64>; 2] {
+    [mean.iter().zip(difference).map(|(m, d)| m + sign * d / 2.0).collect(), mean.iter().zip(difference).map(|(m, d)| m - sign * d / 2.0).collect()]
 }
 
 #[cfg(test)]
@@ -444,7 +469,16 @@ mod tests {
             assert!((irr.at(0, x) - 2e-3 * x).abs() < 1e-15 && (irr.at(1, x) - 2e-3 * x).abs() < 1e-15, "x = {x}");
             assert!((irr.lateral_at(0, x) - 2e-3 * x).abs() < 1e-15 && irr.lateral_at(1, x) == 0.0, "x = {x}");
         }
+        // The four TB/T 3352 irregularities instead of the rails: the rails' mean and difference
+        // give them back.
+        std::fs::write(&path, "x_m,gauge_m,profile_m,alignment_m,cross_level_m\n0.0,4e-3,1e-3,2e-3,3e-3\n1.0,0,0,0,0\n").unwrap();
+        let irr = Irregularity::new(&IrregularitySection::Csv { path: path.display().to_string() }, 0.0, 1.0).unwrap();
+        let (zl, zr, yl, yr) = (irr.at(0, 0.0), irr.at(1, 0.0), irr.lateral_at(0, 0.0), irr.lateral_at(1, 0.0));
+        for (got, want) in [(0.5 * (zl + zr), 1e-3), (0.5 * (yl + yr), 2e-3), (zl - zr, 3e-3), (yr - yl, 4e-3)] {
+            assert!((got - want).abs() < 1e-15, "{got} against {want}");
+        }
         for (text, words) in [
+            ("x_m,profile_m,alignment_m,gauge_m\n0.0,0.0,0.0,0.0\n1.0,0.0,0.0,0.0\n", "no column `cross_level_m`"),
             ("x_m,left_m,right_m\n0.0,0.0,abc\n", "not a finite number"),
             ("x_m,left_m,right_m\n0.0,0.0,0.0\n1.0,NaN,0.0\n", "not a finite number"),
             ("x_m,left_m,right_m\n0.0,0.0,0.0\n2.0,0.0,0.0\n1.0,0.0,0.0\n", "must increase"),

@@ -26,7 +26,13 @@ use crate::wheel_rail::{WheelRail, WheelsetForces, WheelsetMotion};
 /// Newton on the contact: the largest update (m or rad) relative to the largest DOF, and the
 /// finite-difference steps of its Jacobian (m, rad).
 const NEWTON_TOLERANCE: f64 = 1e-11;
-const NEWTON_MAX: usize = 60;
+const NEWTON_MAX: usize = 100;
+/// The largest Newton update of a wheelset DOF, m or rad. The solution lies within micrometres
+/// of the start (the last step, or the last iterate of the instant); a full step across a
+/// kink of the contact (a wheel losing contact, the contact point jumping to the flange) can
+/// land far off, where the next linearisation is worse still: the default study's third
+/// passage once diverged so (an update of 8.6 after 60 iterations).
+const NEWTON_STEP_LIMIT: f64 = 5.0e-4;
 const FD_STEP: f64 = 1e-9;
 /// Wheelset DOFs per car (4 wheelsets of y, z, φ, ψ), from DOF 15 of the car.
 const WHEELSET_DOFS: usize = 16;
@@ -233,8 +239,10 @@ impl SpatialTrain {
     /// instant as the car's last one (the next iterate of the contact or of the track-soil
     /// interface) starts from that trial's solution and reuses its Newton matrix (a chord
     /// iteration: the matrix hardly changes with the rails' small corrections); otherwise, and
-    /// whenever the chord iteration stalls, the matrix is formed afresh.
-    fn step_car(&self, car: usize, t: f64, s0: &State, rhs: &DVector<f64>, input: &[f64], u_out: &mut [f64], cache: &mut Option<NewtonCache>) -> Result<Vec<WheelsetForces>, SolverError> {
+    /// whenever the chord iteration stalls, the matrix is formed afresh. A Newton that does not
+    /// converge gives its last iterate and the fault, which ends the run only if this trial is
+    /// accepted (an intermediate iterate of the coupling may ask for rails no wheel can follow).
+    fn step_car(&self, car: usize, t: f64, s0: &State, rhs: &DVector<f64>, input: &[f64], u_out: &mut [f64], cache: &mut Option<NewtonCache>) -> Result<(Vec<WheelsetForces>, Option<SolverError>), SolverError> {
         let o = car * CAR_DOFS;
         let inv = &self.inverse[car];
         let u_lin = inv * rhs.rows(o, CAR_DOFS);
@@ -254,6 +262,7 @@ impl SpatialTrain {
         let mut q = DVector::zeros(WHEELSET_DOFS);
         let mut contacts = vec![WheelsetForces::default(); 4];
         let mut last_update = f64::INFINITY;
+        let mut fault = None;
         for iteration in 0..NEWTON_MAX {
             self.car_contacts(car, s0, &uw, None, &rails, &mut q, &mut contacts);
             let residual = &uw - &u_lin_w - &s_ww * &q;
@@ -261,9 +270,12 @@ impl SpatialTrain {
                 Some(m) => m,
                 None => self.newton_matrix(car, s0, &uw, &q, &rails, &s_ww).lu(),
             };
-            let du = matrix.solve(&residual).ok_or(SolverError::Singular { what: "the spatial contact Newton", t })?;
-            uw -= &du;
+            let mut du = matrix.solve(&residual).ok_or(SolverError::Singular { what: "the spatial contact Newton", t })?;
             let update = du.amax();
+            if update > NEWTON_STEP_LIMIT {
+                du *= NEWTON_STEP_LIMIT / update;
+            }
+            uw -= &du;
             // A chord step that shrinks the update by less than half: form the matrix anew.
             lu = if update > 0.5 * last_update { None } else { Some(matrix) };
             last_update = update;
@@ -271,7 +283,8 @@ impl SpatialTrain {
                 break;
             }
             if iteration + 1 == NEWTON_MAX {
-                return Err(SolverError::NotConverged { what: "the spatial wheel-rail contact Newton", t, detail: format!("last update {:.3e} after {NEWTON_MAX} iterations", du.amax()) });
+                fault = Some(SolverError::NotConverged { what: "the spatial wheel-rail contact Newton", t, detail: format!("last update {update:.3e} after {NEWTON_MAX} iterations") });
+                lu = None;
             }
         }
         // The contacts at the converged DOFs, and the whole car's state.
@@ -279,7 +292,7 @@ impl SpatialTrain {
         let u = u_lin + inv.columns(FIRST_WHEELSET_DOF, WHEELSET_DOFS) * &q;
         u_out[o..o + CAR_DOFS].copy_from_slice(u.as_slice());
         *cache = lu.map(|lu| NewtonCache { t, uw, lu });
-        Ok(contacts)
+        Ok((contacts, fault))
     }
 
     /// The static equilibrium of one car under gravity on the rails (no creep): Newton on its
@@ -435,6 +448,7 @@ impl Solver for SpatialTrain {
         let cars = self.section.consist.len();
         let mut u = vec![0.0; n];
         let mut contacts = Vec::with_capacity(4 * cars);
+        let mut newton_fault = None;
         let state = if dt == 0.0 {
             for car in 0..cars {
                 contacts.extend(self.static_car(car, input, &mut u)?);
@@ -451,7 +465,9 @@ impl Solver for SpatialTrain {
             let rhs = &m.gravity + &m.m * (&u0 * k.c0 + &v0 * k.c2 + &a0 * k.c3) + &m.c * (&u0 * k.c1 + &v0 * k.c4 + &a0 * k.c5);
             let mut newton = std::mem::take(&mut self.newton);
             let stepped: Result<(), SolverError> = newton.iter_mut().enumerate().try_for_each(|(car, cache)| {
-                contacts.extend(self.step_car(car, t, &s0, &rhs, input, &mut u, cache)?);
+                let (car_contacts, fault) = self.step_car(car, t, &s0, &rhs, input, &mut u, cache)?;
+                contacts.extend(car_contacts);
+                newton_fault = newton_fault.take().or(fault);
                 Ok(())
             });
             self.newton = newton;
@@ -465,7 +481,7 @@ impl Solver for SpatialTrain {
             s1
         };
         self.contacts = contacts;
-        let fault = if dt != 0.0 { self.check_divergence(t).err() } else { None };
+        let fault = if dt != 0.0 { newton_fault.or_else(|| self.check_divergence(t).err()) } else { None };
         let nw = 2 * self.model.wheelsets.len();
         for (j, c) in self.contacts.iter().enumerate() {
             for side in 0..2 {

@@ -33,26 +33,49 @@ const ROUND_OFF: f64 = 1e-13;
 /// the rail. The step is then shortened and the update corrects the block along it.
 const STEP_LIMIT: f64 = 2.0;
 
+/// After this many iterations of one instant without convergence the learned blocks are
+/// dropped for a relaxed fixed-point step, `omega` halved at each restart: a wheel that
+/// loses and regains contact from iterate to iterate makes the residual non-smooth, and
+/// secants across the kink mislead, while a small enough relaxation contracts (a gain of
+/// -3 needs omega < 1/2). Seen twice in the default study's first thousands of steps
+/// (relative residual 0.6 after 300 iterations at a wheel's lift-off).
+const RESTART_AFTER: usize = 25;
+
 pub struct BlockBroyden {
     blocks: Vec<Vec<usize>>,
     inverse: Vec<DMatrix<f64>>,
     previous: Option<(Vec<f64>, Vec<f64>)>,
+    omega0: f64,
+    /// Iterations of the current instant.
+    iteration: usize,
 }
 
 impl BlockBroyden {
     /// `blocks`: the entries of each block (entries in no block take the plain fixed-point step).
     pub fn new(omega0: f64, blocks: Vec<Vec<usize>>) -> Self {
-        let inverse = blocks.iter().map(|b| -omega0 * DMatrix::identity(b.len(), b.len())).collect();
-        BlockBroyden { blocks, inverse, previous: None }
+        let mut bb = BlockBroyden { blocks, inverse: Vec::new(), previous: None, omega0, iteration: 0 };
+        bb.reset(omega0);
+        bb
+    }
+
+    fn reset(&mut self, omega: f64) {
+        self.inverse = self.blocks.iter().map(|b| -omega * DMatrix::identity(b.len(), b.len())).collect();
+        self.previous = None;
     }
 }
 
 impl Accelerator for BlockBroyden {
     fn begin(&mut self) {
         self.previous = None;
+        self.iteration = 0;
     }
 
     fn next(&mut self, x: &[f64], x_tilde: &[f64], next: &mut [f64]) {
+        self.iteration += 1;
+        if self.iteration % RESTART_AFTER == 0 {
+            let restarts = (self.iteration / RESTART_AFTER) as i32;
+            self.reset(self.omega0 * 0.5f64.powi(restarts));
+        }
         let r: Vec<f64> = x_tilde.iter().zip(x).map(|(b, a)| b - a).collect();
         next.copy_from_slice(x_tilde);
         for (block, g) in self.blocks.iter().zip(self.inverse.iter_mut()) {
@@ -137,5 +160,29 @@ mod tests {
             x = h(&x, &b1);
         }
         assert!(x.iter().any(|v| v.abs() > 1e6), "Gauss-Seidel should diverge here");
+    }
+
+    /// An instant that has not converged after `RESTART_AFTER` iterations drops its blocks: the
+    /// next step is the fixed-point step relaxed by half of `omega`, and by a quarter after the
+    /// second restart.
+    #[test]
+    fn a_stalled_instant_restarts_with_more_relaxation() {
+        let mut acc = BlockBroyden::new(1.0, vec![vec![0, 1]]);
+        acc.begin();
+        let mut next = [0.0; 2];
+        for k in 1..=2 * RESTART_AFTER {
+            // Iterates that teach the blocks nonsense: a residual that does not follow x.
+            let x = [(k as f64).sin(), (k as f64 * 1.7).cos()];
+            let x_tilde = [x[0] + 1.0, x[1] - 2.0];
+            acc.next(&x, &x_tilde, &mut next);
+            let omega = match k {
+                k if k == RESTART_AFTER => Some(0.5),
+                k if k == 2 * RESTART_AFTER => Some(0.25),
+                _ => None,
+            };
+            if let Some(omega) = omega {
+                assert!((next[0] - (x[0] + omega)).abs() < 1e-12 && (next[1] - (x[1] - 2.0 * omega)).abs() < 1e-12, "iteration {k}: {next:?}");
+            }
+        }
     }
 }

@@ -33,8 +33,10 @@ fn models() {
     println!("== default passage, {duration} s, spatial and vertical train (one process per node)");
     let mut rows = Vec::new();
     for model in ["crh2", "crh2_vertical"] {
-        let vehicle_model = format!("[vehicle]\nmodel = \"{model}\"");
-        let mut scenario = Scenario::parse(&text.replacen("[vehicle]\nmodel = \"crh2\"", &vehicle_model, 1), PathBuf::from(".")).expect("built-in scenario");
+        let vehicle_model = format!("model = \"{model}\"");
+        let modelled = text.replacen("model = \"crh2_vertical\"", &vehicle_model, 1);
+        assert!(modelled.contains(&vehicle_model), "the default scenario's vehicle model");
+        let mut scenario = Scenario::parse(&modelled, PathBuf::from(".")).expect("built-in scenario");
         scenario.duration = duration;
         scenario.windows = (duration / scenario.dt_z()).round() as usize;
         let out = std::env::temp_dir().join(format!("tttz-passage-{}-{model}", std::process::id()));

@@ -15,16 +15,7 @@ use vehicle_node::wheel_rail::{WheelRail, WheelsetMotion};
 /// A cone of conicity `lambda` (a flange-less tread wide enough for the shifts here) on a rail
 /// head of radius 300 mm with a steep gauge face, not canted.
 fn coned_contact(lambda: f64) -> WheelRail {
-    let wheel: Vec<(f64, f64)> = (0..=1200).map(|i| {
-        let y = -0.06 + i as f64 * 1e-4;
-        (y, lambda * y)
-    }).collect();
-    let crown = |y: f64| 0.3 - (0.09 - y * y).sqrt();
-    let rail: Vec<(f64, f64)> = (0..=640).map(|i| {
-        let y = -0.035 + i as f64 * 1e-4;
-        (y, if y <= 0.025 { crown(y) } else { crown(0.025) + 8.0 * (y - 0.025) })
-    }).collect();
-    let (wheel, rail) = (Profile::from_points(&wheel, "w").unwrap(), Profile::from_points(&rail, "r").unwrap());
+    let (wheel, rail) = Profile::cone_on_round_head(lambda);
     let placement = Placement { r0: 0.46, gauge: 1.435, gauge_depth: 0.016, cant: 0.0, rail_height: 0.176, taping_line: 0.7465 };
     let table = ContactTable::new(&wheel, &rail, placement, 0.012, 5e-5).unwrap();
     let (e, nu) = (2.059e11, 0.28);

@@ -211,17 +211,7 @@ mod tests {
     #[test]
     fn a_cone_on_a_round_rail_head() {
         let lambda = 1.0 / 40.0;
-        let wheel: Vec<(f64, f64)> = (0..=1200).map(|i| {
-            let y = -0.06 + i as f64 * 1e-4;
-            (y, lambda * y)
-        }).collect();
-        // A crown of radius 300 mm, then a steep gauge face from 25 mm on.
-        let crown = |y: f64| 0.3 - (0.09 - y * y).sqrt();
-        let rail: Vec<(f64, f64)> = (0..=640).map(|i| {
-            let y = -0.035 + i as f64 * 1e-4;
-            (y, if y <= 0.025 { crown(y) } else { crown(0.025) + 8.0 * (y - 0.025) })
-        }).collect();
-        let (wheel, rail) = (Profile::from_points(&wheel, "w").unwrap(), Profile::from_points(&rail, "r").unwrap());
+        let (wheel, rail) = Profile::cone_on_round_head(lambda);
         let placement = Placement { r0: 0.46, gauge: 1.435, gauge_depth: 0.016, cant: 0.0, rail_height: 0.176, taping_line: 0.7465 };
         let t = ContactTable::new(&wheel, &rail, placement, 0.008, 1e-4).unwrap();
         for e in [-0.006, -0.002, 0.0, 0.003, 0.006] {

@@ -255,5 +255,10 @@ mod tests {
         for a in [0.001, 0.002, 0.003, 0.004, 0.006] {
             println!("equivalent conicity at {:.0} mm: {:.4}", a * 1e3, t.equivalent_conicity(a));
         }
+        // Published: a nominal 0.04 for LMA on 60 kg/m rail (Zhang, Chi et al., J. Mech. Eng. 61
+        // (2025) 180, abstract); with the gauge's tolerance of ±2 mm the same pair gives 0.024 to
+        // 0.050 at 3 mm (UIC 519's harmonic definition): the band asserted here.
+        let lambda = t.equivalent_conicity(0.003);
+        assert!((0.024..=0.050).contains(&lambda), "equivalent conicity at 3 mm: {lambda}");
     }
 }

@@ -50,6 +50,22 @@ fn fit(z: &[f64], window: f64) -> Vec<(f64, f64)> {
 }
 
 impl Profile {
+    /// The verification pair of the contact tests: a flange-less cone of conicity `lambda`
+    /// (y from -60 to 60 mm) and an upright rail head of radius 300 mm with a 1:8 gauge face
+    /// from y = 25 mm, on which the contact stays where the rail's slope is `lambda`.
+    pub fn cone_on_round_head(lambda: f64) -> (Profile, Profile) {
+        let wheel: Vec<(f64, f64)> = (0..=1200).map(|i| {
+            let y = -0.06 + i as f64 * 1e-4;
+            (y, lambda * y)
+        }).collect();
+        let crown = |y: f64| 0.3 - (0.09 - y * y).sqrt();
+        let rail: Vec<(f64, f64)> = (0..=640).map(|i| {
+            let y = -0.035 + i as f64 * 1e-4;
+            (y, if y <= 0.025 { crown(y) } else { crown(0.025) + 8.0 * (y - 0.025) })
+        }).collect();
+        (Profile::from_points(&wheel, "cone").expect("monotonic"), Profile::from_points(&rail, "round head").expect("monotonic"))
+    }
+
     /// From points `(y, z)`, m, y strictly increasing.
     pub fn from_points(points: &[(f64, f64)], what: &str) -> Result<Self, SolverError> {
         if points.len() < 5 {

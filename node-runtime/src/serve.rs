@@ -65,6 +65,10 @@ pub enum NodeError {
     Solver(#[from] crate::SolverError),
     #[error("{0}")]
     Sequence(String),
+    /// The solver failed and the node has already sent the message (`ReplyBody::Error`), then
+    /// handed over its records; it ends when told to.
+    #[error("{0}")]
+    Reported(String),
 }
 
 /// `main` of a node program: parse the arguments, serve, and turn failures into a message on
@@ -113,11 +117,13 @@ pub fn serve(
         }),
     })?;
     let parent = watch_orchestrator(run.clone(), program.to_string());
-    let mut session = Session { end: &mut end, solver: None, output_len: 0, role, factory, trial_pending: false };
+    let mut session = Session { end: &mut end, solver: None, output_len: 0, role, factory, trial_pending: false, failure: None };
     let result = session.run();
     if let Err(e) = &result {
         // Best effort: the orchestrator shows this message, naming the node.
-        let _ = session.end.send_control(&ControlReply { seq: 0, body: ReplyBody::Error(e.to_string()) });
+        if !matches!(e, NodeError::Reported(_)) {
+            let _ = session.end.send_control(&ControlReply { seq: 0, body: ReplyBody::Error(e.to_string()) });
+        }
     }
     // The main thread may notice a dead orchestrator (a failing send) before the watchdog
     // does; whoever is first sweeps.
@@ -138,6 +144,10 @@ struct Session<'a> {
     role: Role,
     factory: Factory,
     trial_pending: bool,
+    /// The solver failed in a command (reported with `ReplyBody::Error`): the node now answers
+    /// only `Finish` (its committed records, so that what was computed before the fault is
+    /// kept) and `Shutdown`.
+    failure: Option<String>,
 }
 
 impl Session<'_> {
@@ -147,6 +157,9 @@ impl Session<'_> {
             match message {
                 Inbound::Control(request) => {
                     let seq = request.seq;
+                    if self.failure.is_some() && !matches!(request.body, ControlBody::Finish | ControlBody::Shutdown) {
+                        return Err(NodeError::Sequence("a request other than Finish or Shutdown after the solver failed".into()));
+                    }
                     let body = match request.body {
                         // A scenario error in Check or Setup is answered, not fatal: the
                         // orchestrator names the field and sends Shutdown.
@@ -176,45 +189,64 @@ impl Session<'_> {
                         ControlBody::Study(request) => ReplyBody::Study(self.solver()?.study(request)?),
                         ControlBody::Shutdown => {
                             self.end.send_control(&ControlReply { seq, body: ReplyBody::Bye })?;
-                            return Ok(());
+                            return match self.failure.take() {
+                                Some(message) => Err(NodeError::Reported(message)),
+                                None => Ok(()),
+                            };
                         }
                     };
                     self.end.send_control(&ControlReply { seq, body })?;
                 }
                 Inbound::Command(sample) => {
-                    let header = *sample.user_header();
-                    match link::command_of(&header, self.role)? {
-                        Command::Trial => {
-                            let input = sample.payload();
-                            check_finite("interface input", header.t, input)?;
-                            let solver = self.solver.as_mut().ok_or_else(not_set_up)?;
-                            let reply = ReplyHeader { seq: header.seq, step: header.step, t: header.t };
-                            self.end
-                                .send_reply(reply, self.output_len, |out| {
-                                    solver.trial(header.t, header.dt, input, out)?;
-                                    check_finite("interface output", header.t, out)
-                                })?
-                                .map_err(NodeError::from)?;
-                            self.trial_pending = true;
-                        }
-                        Command::Accept => {
-                            if !self.trial_pending {
-                                return Err(NodeError::Sequence(format!(
-                                    "accept at t = {} s without a trial to accept",
-                                    header.t
-                                )));
+                    if self.failure.is_some() {
+                        return Err(NodeError::Sequence("a command after the solver failed".into()));
+                    }
+                    let mut handle = || -> Result<(), NodeError> {
+                        let header = *sample.user_header();
+                        match link::command_of(&header, self.role)? {
+                            Command::Trial => {
+                                let input = sample.payload();
+                                check_finite("interface input", header.t, input)?;
+                                let solver = self.solver.as_mut().ok_or_else(not_set_up)?;
+                                let reply = ReplyHeader { seq: header.seq, step: header.step, t: header.t };
+                                self.end
+                                    .send_reply(reply, self.output_len, |out| {
+                                        solver.trial(header.t, header.dt, input, out)?;
+                                        check_finite("interface output", header.t, out)
+                                    })?
+                                    .map_err(NodeError::from)?;
+                                self.trial_pending = true;
                             }
-                            self.solver()?.accept()?;
-                            self.trial_pending = false;
+                            Command::Accept => {
+                                if !self.trial_pending {
+                                    return Err(NodeError::Sequence(format!(
+                                        "accept at t = {} s without a trial to accept",
+                                        header.t
+                                    )));
+                                }
+                                self.solver()?.accept()?;
+                                self.trial_pending = false;
+                            }
+                            Command::Commit => {
+                                self.solver()?.commit()?;
+                                self.trial_pending = false;
+                            }
+                            Command::Rollback => {
+                                self.solver()?.rollback();
+                                self.trial_pending = false;
+                            }
                         }
-                        Command::Commit => {
-                            self.solver()?.commit()?;
-                            self.trial_pending = false;
+                        Ok(())
+                    };
+                    match handle() {
+                        // The solver's own failure: report it at once and keep the records for
+                        // the orchestrator (PROTOCOL.md, "Faults").
+                        Err(NodeError::Solver(e)) => {
+                            let message = e.to_string();
+                            self.end.send_control(&ControlReply { seq: 0, body: ReplyBody::Error(message.clone()) })?;
+                            self.failure = Some(message);
                         }
-                        Command::Rollback => {
-                            self.solver()?.rollback();
-                            self.trial_pending = false;
-                        }
+                        other => other?,
                     }
                 }
             }

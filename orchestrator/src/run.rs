@@ -98,9 +98,10 @@ pub fn run_passage(scenario: &Scenario, options: &RunOptions, hook: Option<&mut 
     };
     let mut writer = ResultsWriter::create(&dir, &scenario.text).map_err(|e| (e, None))?;
     let mut nodes: Vec<NodeSummary> = Vec::new();
+    let mut salvaged = Vec::new();
     let result = match supervisor {
-        Some(supervisor) => run_processes(scenario, supervisor, &mut writer, &mut nodes, options, hook),
-        None => run_local(scenario, &mut writer, &mut nodes, options, hook),
+        Some(supervisor) => run_processes(scenario, supervisor, &mut writer, &mut nodes, options, hook, &mut salvaged),
+        None => run_local(scenario, &mut writer, &mut nodes, options, hook, &mut salvaged),
     };
     for n in &mut nodes {
         n.estimated_memory_bytes = checked.nodes.iter().find(|c| c.role == n.role).map_or(0, |c| c.report.memory_bytes);
@@ -151,6 +152,12 @@ pub fn run_passage(scenario: &Scenario, options: &RunOptions, hook: Option<&mut 
         Err(e) => {
             summary.status = "failed".into();
             summary.error = Some(e.to_string());
+            // What the nodes had committed before the fault (a node that died has none).
+            for (role, r) in &salvaged {
+                if let Err(write) = writer.write_records(*role, r) {
+                    tracing::warn!(%role, %write, "the records salvaged after the fault could not be written");
+                }
+            }
             Err(e)
         }
     };
@@ -184,6 +191,7 @@ fn run_processes(
     nodes: &mut Vec<NodeSummary>,
     options: &RunOptions,
     hook: Option<&mut dyn PassageHook>,
+    salvaged: &mut Vec<(Role, Records)>,
 ) -> Result<Finished, RunError> {
     let mut upstream = Vec::new();
     for spec in &scenario.nodes {
@@ -192,7 +200,7 @@ fn run_processes(
     }
     tracing::info!(pids = ?supervisor.pids(), run = %supervisor.run_id(), "all nodes set up");
     let subsystems: Vec<&mut dyn Subsystem> = supervisor.nodes_mut().map(|n| n as &mut dyn Subsystem).collect();
-    let finished = drive(scenario, subsystems, writer, nodes, options, hook)?;
+    let finished = drive(scenario, subsystems, writer, nodes, options, hook, salvaged)?;
     supervisor.shutdown();
     Ok(finished)
 }
@@ -203,6 +211,7 @@ fn run_local(
     nodes: &mut Vec<NodeSummary>,
     options: &RunOptions,
     hook: Option<&mut dyn PassageHook>,
+    salvaged: &mut Vec<(Role, Records)>,
 ) -> Result<Finished, RunError> {
     let mut locals = Vec::new();
     let mut upstream = Vec::new();
@@ -212,9 +221,11 @@ fn run_local(
         locals.push(node);
     }
     let subsystems: Vec<&mut dyn Subsystem> = locals.iter_mut().map(|n| n as &mut dyn Subsystem).collect();
-    drive(scenario, subsystems, writer, nodes, options, hook)
+    drive(scenario, subsystems, writer, nodes, options, hook, salvaged)
 }
 
+/// March the graph. On a fault during the march, `salvaged` gets the committed records of
+/// every node that still answers.
 fn drive(
     scenario: &Scenario,
     subsystems: Vec<&mut dyn Subsystem>,
@@ -222,6 +233,7 @@ fn drive(
     nodes: &mut Vec<NodeSummary>,
     options: &RunOptions,
     mut hook: Option<&mut dyn PassageHook>,
+    salvaged: &mut Vec<(Role, Records)>,
 ) -> Result<Finished, RunError> {
     let (mut vehicle, mut track, mut soil, mut settlement) = (None, None, None, None);
     for s in subsystems {
@@ -252,9 +264,21 @@ fn drive(
     if let Some(h) = hook.as_deref_mut() {
         h.before(&mut graph, &master)?;
     }
-    let stats = {
+    let marched = {
         let mut observers = Observers { writer, hook: hook.as_deref_mut(), master: &master };
-        master.march(&mut graph, &mut observers)?
+        master.march(&mut graph, &mut observers)
+    };
+    let stats = match marched {
+        Ok(stats) => stats,
+        Err(e) => {
+            // Every node that still answers hands over its committed records.
+            for s in [graph.vehicle, Some(graph.track), graph.soil, graph.settlement].into_iter().flatten() {
+                if let Some(records) = s.salvage() {
+                    salvaged.push((s.role(), records));
+                }
+            }
+            return Err(e);
+        }
     };
     if let Some(h) = hook.as_deref_mut() {
         h.after(&mut graph, &master)?;

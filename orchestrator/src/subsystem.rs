@@ -16,6 +16,9 @@ pub trait Subsystem {
     fn checkpoint(&mut self) -> Result<Vec<u8>, RunError>;
     fn restore(&mut self, bytes: Vec<u8>) -> Result<(), RunError>;
     fn finish(&mut self) -> Result<Records, RunError>;
+    /// After a fault (this node's or another's): the committed records, if the node can still
+    /// hand them over, so that what was computed before the fault is kept.
+    fn salvage(&mut self) -> Option<Records>;
     /// A step of the jump-step study (settle, rest on the settled surface).
     fn study(&mut self, request: StudyRequest) -> Result<StudyReply, RunError>;
 }
@@ -74,6 +77,9 @@ impl Subsystem for LocalNode {
     }
     fn finish(&mut self) -> Result<Records, RunError> {
         Ok(self.solver.records())
+    }
+    fn salvage(&mut self) -> Option<Records> {
+        Some(self.solver.records())
     }
     fn study(&mut self, request: StudyRequest) -> Result<StudyReply, RunError> {
         let r = self.solver.study(request);

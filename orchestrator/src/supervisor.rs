@@ -27,6 +27,8 @@ use crate::subsystem::Subsystem;
 const TICK: Duration = Duration::from_millis(50);
 /// How long a node gets to leave after `Shutdown` or after it reported an error.
 const GRACE: Duration = Duration::from_secs(2);
+/// How long a node gets to hand over its records after a fault.
+const SALVAGE: Duration = Duration::from_secs(10);
 
 /// Set by the signal handler; every wait checks it.
 pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
@@ -72,7 +74,8 @@ impl ProcessNode {
             match polled.map_err(|e| self.protocol(e))? {
                 Some(Reply::Control(reply)) => {
                     if let ReplyBody::Error(message) = reply.body {
-                        self.reap(GRACE);
+                        // The node now waits for Finish (its records up to the fault) and
+                        // Shutdown (PROTOCOL.md, "Faults"); the run's end reaps it.
                         return Err(RunError::NodeFailed {
                             role: self.role,
                             program: self.program.clone(),
@@ -244,6 +247,16 @@ impl Subsystem for ProcessNode {
         match self.control(ControlBody::Finish, "handing over its records", self.timeout)? {
             ReplyBody::Records(records) => Ok(records),
             other => Err(unexpected(self.role, "Records", &other)),
+        }
+    }
+
+    fn salvage(&mut self) -> Option<Records> {
+        if self.child.is_none() || self.end.is_none() || self.exit_status().is_some() {
+            return None;
+        }
+        match self.control(ControlBody::Finish, "handing over its records after the fault", SALVAGE) {
+            Ok(ReplyBody::Records(records)) => Some(records),
+            _ => None,
         }
     }
 

@@ -73,6 +73,14 @@ fn issue2_node_that_reports_an_error() {
     assert!(done >= 40, "windows before the fault: {done}");
     let rows = std::fs::read_to_string(out.join("windows.csv")).unwrap().lines().count() as u64;
     assert_eq!(rows, done + 1);
+    // Protocol version 6: every node, the failing one too, hands over its records up to the
+    // last committed window, and they are written.
+    let dt_z = summary["dt_z_s"].as_f64().unwrap();
+    for role in ["vehicle", "track", "soil"] {
+        let (t, _) = read_records(&out, role);
+        let last = *t.last().unwrap();
+        assert!((last - done as f64 * dt_z).abs() < 1e-9, "{role}: records end at {last} s, the last committed window at {} s", done as f64 * dt_z);
+    }
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! A node for fault tests: serves the chain model of any role and misbehaves on request.
 //!
-//! Extra keys in its scenario section: `fault` = "error" (report an error and exit 1),
+//! Extra keys in its scenario section: `fault` = "error" (report an error, hand over the records, exit 1),
 //! "exit" (exit 3 without a word), "hang" (stop answering) or "none"; `fault_at` = time in s
 //! of the first trial that misbehaves. The environment variable `ROGUE_PROTOCOL_VERSION`
 //! makes its hello announce another protocol version.

@@ -199,7 +199,9 @@ impl Session<'_> {
                 }
                 Inbound::Command(sample) => {
                     if self.failure.is_some() {
-                        return Err(NodeError::Sequence("a command after the solver failed".into()));
+                        // Sent before the orchestrator saw the Error (the next trial after a
+                        // failed Accept): dropped.
+                        continue;
                     }
                     let mut handle = || -> Result<(), NodeError> {
                         let header = *sample.user_header();

@@ -83,6 +83,25 @@ fn issue2_node_that_reports_an_error() {
     }
 }
 
+/// A node whose solver fails in a commit (a command the orchestrator does not wait for: the
+/// next trial is already on its way) still hands over its records up to the commit before.
+#[test]
+fn issue2_node_that_fails_in_a_commit_keeps_its_records() {
+    let s = Scratch::new("fault-commit");
+    let text = scenario(0.1, &format!("program = \"{}\"\nfault = \"commit_error\"\nfault_at = 0.02", rogue()));
+    let out = s.dir.join("out");
+    let f = run(&s.write("s.toml", &text), &out);
+    assert_failed_cleanly(&f, "soil", &["injected failure at commit"]);
+    let summary = read_summary(&out);
+    let done = summary["windows_completed"].as_u64().unwrap();
+    let dt_z = summary["dt_z_s"].as_f64().unwrap();
+    for role in ["vehicle", "track", "soil"] {
+        let (t, _) = read_records(&out, role);
+        let last = *t.last().unwrap();
+        assert!(last > 0.0 && last <= done as f64 * dt_z + 1e-9, "{role}: records end at {last} s, {done} windows of {dt_z} s completed");
+    }
+}
+
 #[test]
 fn issue2_node_that_exits_silently() {
     let s = Scratch::new("fault-exit");

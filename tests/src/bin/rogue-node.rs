@@ -1,6 +1,7 @@
 //! A node for fault tests: serves the chain model of any role and misbehaves on request.
 //!
-//! Extra keys in its scenario section: `fault` = "error" (report an error, hand over the records, exit 1),
+//! Extra keys in its scenario section: `fault` = "error" (report an error in a trial, hand over the records, exit 1), "commit_error"
+//! (the same in the commit of the window that reaches `fault_at`),
 //! "exit" (exit 3 without a word), "hang" (stop answering) or "none"; `fault_at` = time in s
 //! of the first trial that misbehaves. The environment variable `ROGUE_PROTOCOL_VERSION`
 //! makes its hello announce another protocol version.
@@ -15,6 +16,8 @@ struct Rogue {
     inner: ChainSolver,
     fault: String,
     at: f64,
+    /// The last trial's time.
+    last_t: f64,
 }
 
 impl Solver for Rogue {
@@ -22,6 +25,7 @@ impl Solver for Rogue {
         self.inner.info()
     }
     fn trial(&mut self, t: f64, dt: f64, input: &[f64], output: &mut [f64]) -> Result<(), SolverError> {
+        self.last_t = t;
         if t >= self.at {
             match self.fault.as_str() {
                 "error" => return Err(SolverError::Diverged { t, reason: "injected failure".into() }),
@@ -38,6 +42,9 @@ impl Solver for Rogue {
         self.inner.accept()
     }
     fn commit(&mut self) -> Result<(), SolverError> {
+        if self.fault == "commit_error" && self.last_t >= self.at {
+            return Err(SolverError::Diverged { t: self.last_t, reason: "injected failure at commit".into() });
+        }
         self.inner.commit()
     }
     fn rollback(&mut self) {
@@ -60,7 +67,7 @@ fn build(role: Role, setup: &Setup) -> Result<Box<dyn Solver>, SolverError> {
     let fault = table.remove("fault").and_then(|v| v.as_str().map(String::from)).unwrap_or_else(|| "none".into());
     let at = table.remove("fault_at").and_then(|v| v.as_float()).unwrap_or(0.0);
     let setup = Setup { section: toml::to_string(&table).expect("table"), ..setup.clone() };
-    Ok(Box::new(Rogue { inner: ChainSolver::new(role, &setup)?, fault, at }))
+    Ok(Box::new(Rogue { inner: ChainSolver::new(role, &setup)?, fault, at, last_t: 0.0 }))
 }
 
 fn main() -> ExitCode {

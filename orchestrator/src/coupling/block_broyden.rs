@@ -41,6 +41,16 @@ const STEP_LIMIT: f64 = 2.0;
 /// (relative residual 0.6 after 300 iterations at a wheel's lift-off).
 const RESTART_AFTER: usize = 25;
 
+/// Trust region about the instant's first iterate (the prediction from the last steps): a
+/// block's iterate stays within this fraction of the larger of its own and the mean block's
+/// size there (doubled at each restart). Within one vehicle-track step (0.2 ms) a wheel's
+/// forces change by a few kN; a quasi-Newton step across a contact kink can instead land on the
+/// flange branch of the contact, where a second, spurious fixed point exists (a wheel at
+/// 1.87 MN pushing its rail aside, accepted in the spatial default study's third passage; the
+/// records up to the step before were smooth at 70-80 kN). Not in the first two instants (the
+/// static start and the first step), whose first iterates are no prediction.
+const TRUST_RADIUS: f64 = 0.5;
+
 pub struct BlockBroyden {
     blocks: Vec<Vec<usize>>,
     inverse: Vec<DMatrix<f64>>,
@@ -48,12 +58,18 @@ pub struct BlockBroyden {
     omega0: f64,
     /// Iterations of the current instant.
     iteration: usize,
+    /// The instant's first iterate and each block's trust radius about it.
+    start: Vec<f64>,
+    radius: Vec<f64>,
+    /// Instants converged so far: the first two (the static start and the first step, whose
+    /// predictions are poor) have no trust region.
+    instants: usize,
 }
 
 impl BlockBroyden {
     /// `blocks`: the entries of each block (entries in no block take the plain fixed-point step).
     pub fn new(omega0: f64, blocks: Vec<Vec<usize>>) -> Self {
-        let mut bb = BlockBroyden { blocks, inverse: Vec::new(), previous: None, omega0, iteration: 0 };
+        let mut bb = BlockBroyden { blocks, inverse: Vec::new(), previous: None, omega0, iteration: 0, start: Vec::new(), radius: Vec::new(), instants: 0 };
         bb.reset(omega0);
         bb
     }
@@ -72,13 +88,21 @@ impl Accelerator for BlockBroyden {
 
     fn next(&mut self, x: &[f64], x_tilde: &[f64], next: &mut [f64]) {
         self.iteration += 1;
+        if self.iteration == 1 {
+            self.start = x.to_vec();
+            let sizes: Vec<f64> = self.blocks.iter().map(|b| b.iter().map(|&i| x[i] * x[i]).sum::<f64>().sqrt()).collect();
+            let mean = sizes.iter().sum::<f64>() / sizes.len().max(1) as f64;
+            let trusted = if self.instants >= 2 { TRUST_RADIUS } else { 0.0 };
+            self.radius = sizes.iter().map(|&n| trusted * n.max(mean)).collect();
+        }
         if self.iteration % RESTART_AFTER == 0 {
             let restarts = (self.iteration / RESTART_AFTER) as i32;
             self.reset(self.omega0 * 0.5f64.powi(restarts));
+            self.radius.iter_mut().for_each(|r| *r *= 2.0);
         }
         let r: Vec<f64> = x_tilde.iter().zip(x).map(|(b, a)| b - a).collect();
         next.copy_from_slice(x_tilde);
-        for (block, g) in self.blocks.iter().zip(self.inverse.iter_mut()) {
+        for (b, (block, g)) in self.blocks.iter().zip(self.inverse.iter_mut()).enumerate() {
             let rb = DVector::from_iterator(block.len(), block.iter().map(|&i| r[i]));
             if let Some((x_prev, r_prev)) = &self.previous {
                 let dx = DVector::from_iterator(block.len(), block.iter().map(|&i| x[i] - x_prev[i]));
@@ -98,11 +122,21 @@ impl Accelerator for BlockBroyden {
             for (k, &i) in block.iter().enumerate() {
                 next[i] = x[i] - step[k];
             }
+            // Back into the trust region (none at rest: a zero start has a zero radius).
+            let radius = self.radius[b];
+            let away = block.iter().map(|&i| (next[i] - self.start[i]).powi(2)).sum::<f64>().sqrt();
+            if radius > 0.0 && away > radius {
+                for &i in block {
+                    next[i] = self.start[i] + (next[i] - self.start[i]) * radius / away;
+                }
+            }
         }
         self.previous = Some((x.to_vec(), r));
     }
 
-    fn end(&mut self) {}
+    fn end(&mut self) {
+        self.instants += 1;
+    }
 }
 
 #[cfg(test)]
@@ -162,6 +196,20 @@ mod tests {
         assert!(x.iter().any(|v| v.abs() > 1e6), "Gauss-Seidel should diverge here");
     }
 
+    /// A step that would leave the trust region about the instant's first iterate ends on its
+    /// boundary.
+    #[test]
+    fn steps_stay_in_the_trust_region() {
+        let mut acc = BlockBroyden::new(1.0, vec![vec![0, 1]]);
+        acc.instants = 2;
+        acc.begin();
+        let mut next = [0.0; 2];
+        // Start at (80, 0): radius 40. A residual of (1000, 0) asks for a step to 1080 (the first
+        // step is the relaxed fixed-point step, limited to twice the residual).
+        acc.next(&[80.0, 0.0], &[1080.0, 0.0], &mut next);
+        assert!((next[0] - 120.0).abs() < 1e-9 && next[1].abs() < 1e-12, "{next:?}");
+    }
+
     /// An instant that has not converged after `RESTART_AFTER` iterations drops its blocks: the
     /// next step is the fixed-point step relaxed by half of `omega`, and by a quarter after the
     /// second restart.
@@ -172,7 +220,8 @@ mod tests {
         let mut next = [0.0; 2];
         for k in 1..=2 * RESTART_AFTER {
             // Iterates that teach the blocks nonsense: a residual that does not follow x.
-            let x = [(k as f64).sin(), (k as f64 * 1.7).cos()];
+            // (About 100 from zero: the trust region, 70 wide, does not cut these steps.)
+            let x = [100.0 + (k as f64).sin(), 100.0 + (k as f64 * 1.7).cos()];
             let x_tilde = [x[0] + 1.0, x[1] - 2.0];
             acc.next(&x, &x_tilde, &mut next);
             let omega = match k {

@@ -34,7 +34,7 @@ const ROUND_OFF: f64 = 1e-13;
 const STEP_LIMIT: f64 = 2.0;
 
 /// After this many iterations of one instant without convergence the learned blocks are
-/// dropped for a relaxed fixed-point step, `omega` halved at each restart: a wheel that
+/// dropped for a relaxed fixed-point step, `omega` halved at each restart (to `omega / 8`): a wheel that
 /// loses and regains contact from iterate to iterate makes the residual non-smooth, and
 /// secants across the kink mislead, while a small enough relaxation contracts (a gain of
 /// -3 needs omega < 1/2). Seen twice in the default study's first thousands of steps
@@ -97,7 +97,10 @@ impl Accelerator for BlockBroyden {
         }
         if self.iteration % RESTART_AFTER == 0 {
             let restarts = (self.iteration / RESTART_AFTER) as i32;
-            self.reset(self.omega0 * 0.5f64.powi(restarts));
+            // Halved, to an eighth at most: a relaxation of omega0 / 8 contracts for gains down to
+            // -15, and halving on and on (2^-12 after 300 iterations) only crawls: the spatial
+            // default study's 13th passage stalled so at a relative residual of 5.5e-4.
+            self.reset(self.omega0 * 0.5f64.powi(restarts.min(3)));
             self.radius.iter_mut().for_each(|r| *r *= 2.0);
         }
         let r: Vec<f64> = x_tilde.iter().zip(x).map(|(b, a)| b - a).collect();
@@ -211,14 +214,14 @@ mod tests {
     }
 
     /// An instant that has not converged after `RESTART_AFTER` iterations drops its blocks: the
-    /// next step is the fixed-point step relaxed by half of `omega`, and by a quarter after the
-    /// second restart.
+    /// next step is the fixed-point step relaxed by half of `omega`, by a quarter after the
+    /// second restart, and never by less than an eighth.
     #[test]
     fn a_stalled_instant_restarts_with_more_relaxation() {
         let mut acc = BlockBroyden::new(1.0, vec![vec![0, 1]]);
         acc.begin();
         let mut next = [0.0; 2];
-        for k in 1..=2 * RESTART_AFTER {
+        for k in 1..=5 * RESTART_AFTER {
             // Iterates that teach the blocks nonsense: a residual that does not follow x.
             // (About 100 from zero: the trust region, 70 wide, does not cut these steps.)
             let x = [100.0 + (k as f64).sin(), 100.0 + (k as f64 * 1.7).cos()];
@@ -227,6 +230,7 @@ mod tests {
             let omega = match k {
                 k if k == RESTART_AFTER => Some(0.5),
                 k if k == 2 * RESTART_AFTER => Some(0.25),
+                k if k == 5 * RESTART_AFTER => Some(0.125),
                 _ => None,
             };
             if let Some(omega) = omega {

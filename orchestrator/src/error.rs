@@ -45,6 +45,8 @@ pub enum RunError {
     Csv { path: PathBuf, #[source] source: csv::Error },
     #[error("the report: {0}")]
     Report(#[from] tttz_report::ReportError),
+    #[error("{0}")]
+    Table(#[from] tttz_table::TableError),
     /// A point of a sweep refused by its check: the axis value (or the point) it concerns.
     #[error("sweep {what}: {source}")]
     SweepPoint { what: String, #[source] source: Box<RunError> },

@@ -79,11 +79,20 @@ pub struct MarchStats {
     /// Wall time of the march (static start and windows) and of the static start alone.
     pub wall_seconds: f64,
     pub static_start_seconds: f64,
+    /// Set by the run after the march: a study's settle and rest, and collecting the records.
+    pub settle_and_rest_seconds: f64,
+    pub finish_seconds: f64,
 }
 
 struct Interface {
     settings: CouplingSettings,
     accelerator: Box<dyn Accelerator>,
+    /// The fallback scheme's accelerator and whether the current instant runs on it.
+    fallback: Option<Box<dyn Accelerator>>,
+    on_fallback: bool,
+    ranges: Vec<std::ops::Range<usize>>,
+    /// The current instant's first iterate (where a fallback starts again).
+    start: Vec<f64>,
     convergence: Convergence,
     scaling: Scaling,
     scaled: [Vec<f64>; 3],
@@ -105,9 +114,14 @@ impl Interface {
     fn new(settings: CouplingSettings, ports: &[tttz_protocol::PortSpec], dt: f64) -> Self {
         let (w, tested) = weights(ports, dt);
         let n = w.len();
+        let ranges = port_ranges(ports);
         Interface {
             settings,
-            accelerator: settings.build(&port_ranges(ports)),
+            accelerator: settings.build(&ranges),
+            fallback: settings.build_fallback(&ranges),
+            on_fallback: false,
+            ranges,
+            start: vec![0.0; n],
             convergence: Convergence { relative: settings.tolerance, absolute: settings.absolute_tolerance, tested },
             scaling: Scaling { weights: w },
             scaled: [vec![0.0; n], vec![0.0; n], vec![0.0; n]],
@@ -119,8 +133,41 @@ impl Interface {
         let [xs, xts, next] = &mut self.scaled;
         self.scaling.scale(x, xs);
         self.scaling.scale(x_tilde, xts);
-        self.accelerator.next(xs, xts, next);
+        match (&mut self.fallback, self.on_fallback) {
+            (Some(f), true) => f.next(xs, xts, next),
+            _ => self.accelerator.next(xs, xts, next),
+        }
         self.scaling.unscale(next, x);
+    }
+
+    /// An instant starts at `x`.
+    fn begin(&mut self, x: &[f64]) {
+        self.on_fallback = false;
+        self.start.copy_from_slice(x);
+        self.accelerator.begin();
+    }
+
+    /// The instant did not converge: if there is a fallback scheme it takes over from the
+    /// instant's first iterate (returned in `x`), and the primary scheme starts afresh at the
+    /// next instant (its learned state misled it). False: no fallback left.
+    fn fall_back(&mut self, x: &mut [f64]) -> bool {
+        if self.on_fallback {
+            return false;
+        }
+        let Some(f) = self.fallback.as_mut() else { return false };
+        self.on_fallback = true;
+        f.begin();
+        x.copy_from_slice(&self.start);
+        self.accelerator = self.settings.build(&self.ranges);
+        true
+    }
+
+    /// The instant converged (or was given up).
+    fn end(&mut self) {
+        match (&mut self.fallback, self.on_fallback) {
+            (Some(f), true) => f.end(),
+            _ => self.accelerator.end(),
+        }
     }
 }
 
@@ -428,8 +475,8 @@ impl<'s> Master<'s> {
             track_out.copy_from_slice(out);
             return Ok(1);
         };
-        contact.accelerator.begin();
-        let mut k = 0;
+        contact.begin(f);
+        let (mut k, mut before_fallback) = (0, 0);
         loop {
             k += 1;
             plans.f_to_track.apply(f, track_in);
@@ -440,7 +487,15 @@ impl<'s> Master<'s> {
             plans.vehicle_to_f.apply(out, f_tilde);
             let r = contact.convergence.residual(f, f_tilde);
             let done = contact.convergence.is_converged(r);
+            if !done && k >= contact.settings.max_iterations && contact.fall_back(f) {
+                tracing::warn!(t, iterations = k, relative = r.relative(), fallback = ?contact.settings.fallback, "contact did not converge; the step starts again with the fallback scheme");
+                stats.contact.fallbacks += 1;
+                before_fallback = k;
+                k = 0;
+                continue;
+            }
             if done || k >= contact.settings.max_iterations {
+                let k = k + before_fallback;
                 if !done && (contact.settings.on_divergence == OnDivergence::Error || !r.norm.is_finite()) {
                     return Err(RunError::NotConverged {
                         interface: "wheel-rail contact",
@@ -453,12 +508,61 @@ impl<'s> Master<'s> {
                 if !done {
                     tracing::warn!(t, iterations = k, residual = r.norm, "contact did not converge; going on");
                 }
-                contact.accelerator.end();
+                contact.end();
                 stats.contact.record(k, done);
                 f.copy_from_slice(f_tilde);
                 return Ok(k);
             }
             contact.advance(f, f_tilde);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::coupling::{Fallback, Scheme};
+
+    /// A contact whose fixed-point gain is -3 (the spatial car's lateral contact, see
+    /// `block_broyden`): undamped Gauss-Seidel diverges; the fallback, Aitken, takes over from
+    /// the instant's first iterate and converges; the next instant starts on the primary again.
+    #[test]
+    fn a_diverging_instant_starts_again_on_the_fallback_scheme() {
+        let n = 4;
+        let settings = CouplingSettings { scheme: Scheme::GaussSeidel, fallback: Fallback::Aitken, max_iterations: 20, ..CouplingSettings::contact_default() };
+        let ports = [tttz_protocol::PortSpec::new(tttz_protocol::ports::WHEEL_RAIL_FORCE, n)];
+        let mut interface = Interface::new(settings, &ports, 2e-4);
+        let b: Vec<f64> = (0..n).map(|i| 7e4 + 1e3 * i as f64).collect();
+        let h = |x: &[f64]| -> Vec<f64> { x.iter().zip(&b).map(|(x, b)| b - 3.0 * x).collect() };
+        let exact: Vec<f64> = b.iter().map(|b| b / 4.0).collect();
+        for instant in 0..2 {
+            let start: Vec<f64> = exact.iter().map(|e| e * 1.01).collect();
+            let mut x = start.clone();
+            interface.begin(&x);
+            let (mut k, mut fell_back) = (0, false);
+            loop {
+                k += 1;
+                let xt = h(&x);
+                if interface.convergence.is_converged(interface.convergence.residual(&x, &xt)) {
+                    x = xt;
+                    break;
+                }
+                if k >= settings.max_iterations {
+                    assert!(interface.fall_back(&mut x), "instant {instant}: a fallback is there once");
+                    assert_eq!(x, start, "the fallback starts from the instant's first iterate");
+                    assert!(!interface.fall_back(&mut x.clone()), "and only once per instant");
+                    fell_back = true;
+                    k = 0;
+                    continue;
+                }
+                interface.advance(&mut x, &xt);
+            }
+            interface.end();
+            assert!(fell_back, "instant {instant}: Gauss-Seidel with a gain of -3 cannot converge");
+            assert!(k < settings.max_iterations, "Aitken took {k}");
+            for (a, e) in x.iter().zip(&exact) {
+                assert!((a - e).abs() <= 1e-6 * e, "{a} against {e}");
+            }
         }
     }
 }

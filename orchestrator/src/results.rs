@@ -12,11 +12,14 @@ use tttz_protocol::{PortSpec, Records, Role};
 use crate::coupling::IterationStats;
 use crate::error::RunError;
 use crate::multirate::{Observer, WindowReport};
+use crate::scenario::RecordLevel;
 
 pub struct ResultsWriter {
     dir: PathBuf,
+    level: RecordLevel,
     windows: Option<csv::Writer<File>>,
-    interface: Option<csv::Writer<File>>,
+    interface: Option<tttz_table::TableWriter>,
+    interface_row: Vec<f64>,
     progress: Option<indicatif::ProgressBar>,
     pub completed_windows: usize,
 }
@@ -27,6 +30,10 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
 
 fn csv_err(path: &Path) -> impl Fn(csv::Error) -> RunError + '_ {
     move |source| RunError::Csv { path: path.to_path_buf(), source }
+}
+
+fn table_err(source: tttz_table::TableError) -> RunError {
+    RunError::Table(source)
 }
 
 /// Write `bytes` to `path` through a temporary file next to it and a rename (atomic on one file
@@ -40,12 +47,12 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
 }
 
 impl ResultsWriter {
-    /// Create the folder and save the scenario text in it.
-    pub fn create(dir: &Path, scenario_text: &str) -> Result<Self, RunError> {
+    /// Create the folder and save the scenario text in it; `level` says which files follow.
+    pub fn create(dir: &Path, scenario_text: &str, level: RecordLevel) -> Result<Self, RunError> {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let path = dir.join("scenario.toml");
         std::fs::write(&path, scenario_text).map_err(io(&path))?;
-        Ok(ResultsWriter { dir: dir.to_path_buf(), windows: None, interface: None, progress: None, completed_windows: 0 })
+        Ok(ResultsWriter { dir: dir.to_path_buf(), level, windows: None, interface: None, interface_row: Vec::new(), progress: None, completed_windows: 0 })
     }
 
     pub fn dir(&self) -> &Path {
@@ -54,28 +61,17 @@ impl ResultsWriter {
 
     /// Open the per-window files once the interface layouts are known.
     pub fn open_streams(&mut self, soil_ports: &[PortSpec], contact_ports: &[PortSpec], windows: usize, show_progress: bool, multi: Option<&indicatif::MultiProgress>) -> Result<(), RunError> {
-        let path = self.dir.join("windows.csv");
-        let mut w = csv::Writer::from_path(&path).map_err(csv_err(&path))?;
-        w.write_record([
-            "window",
-            "t_s",
-            "track_soil_iterations",
-            "track_soil_residual",
-            "track_soil_relative_residual",
-            "converged",
-            "contact_iterations_mean",
-            "contact_iterations_max",
-        ])
-        .map_err(csv_err(&path))?;
-        self.windows = Some(w);
-        let path = self.dir.join("interface.csv");
-        let mut w = csv::Writer::from_path(&path).map_err(csv_err(&path))?;
-        let mut header = vec!["t_s".to_string()];
-        for p in soil_ports.iter().chain(contact_ports) {
-            header.extend((0..p.len).map(|i| format!("{}[{i}]", p.name)));
+        if self.level >= RecordLevel::Summary {
+            self.open_windows()?;
         }
-        w.write_record(&header).map_err(csv_err(&path))?;
-        self.interface = Some(w);
+        if self.level >= RecordLevel::Full {
+            let mut header = vec!["t_s".to_string()];
+            for p in soil_ports.iter().chain(contact_ports) {
+                header.extend((0..p.len).map(|i| format!("{}[{i}]", p.name)));
+            }
+            self.interface_row = vec![0.0; header.len()];
+            self.interface = Some(tttz_table::TableWriter::create(&self.dir.join("interface.parquet"), &header).map_err(table_err)?);
+        }
         if show_progress {
             let bar = indicatif::ProgressBar::new(windows as u64);
             let bar = match multi {
@@ -91,21 +87,45 @@ impl ResultsWriter {
         Ok(())
     }
 
-    /// `records/<role>.csv`: time and every series a node recorded.
+    fn open_windows(&mut self) -> Result<(), RunError> {
+        let path = self.dir.join("windows.csv");
+        let mut w = csv::Writer::from_path(&path).map_err(csv_err(&path))?;
+        w.write_record([
+            "window",
+            "t_s",
+            "track_soil_iterations",
+            "track_soil_residual",
+            "track_soil_relative_residual",
+            "converged",
+            "contact_iterations_mean",
+            "contact_iterations_max",
+        ])
+        .map_err(csv_err(&path))?;
+        self.windows = Some(w);
+        Ok(())
+    }
+
+    /// `records/<role>.parquet`: time and every series a node recorded (`run.records = "full"`).
     pub fn write_records(&self, role: Role, records: &Records) -> Result<(), RunError> {
+        if self.level < RecordLevel::Full {
+            return Ok(());
+        }
         let dir = self.dir.join("records");
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-        let path = dir.join(format!("{role}.csv"));
-        let mut w = csv::Writer::from_path(&path).map_err(csv_err(&path))?;
-        let mut header = vec!["t_s".to_string()];
-        header.extend(records.series.iter().map(|s| format!("{}_{}", s.name, s.unit)));
-        w.write_record(&header).map_err(csv_err(&path))?;
-        for (i, t) in records.time.iter().enumerate() {
-            let mut row = vec![format!("{t:.9e}")];
-            row.extend(records.series.iter().map(|s| format!("{:.12e}", s.values[i])));
-            w.write_record(&row).map_err(csv_err(&path))?;
+        let mut names = vec!["t_s".to_string()];
+        names.extend(records.series.iter().map(|s| format!("{}_{}", s.name, s.unit)));
+        let mut columns: Vec<&[f64]> = vec![&records.time];
+        columns.extend(records.series.iter().map(|s| s.values.as_slice()));
+        tttz_table::write_columns(&dir.join(format!("{role}.parquet")), &names, &columns).map_err(table_err)
+    }
+
+    /// Close the streamed tables (`interface.parquet`'s footer): at the end of every run, also
+    /// a failed one.
+    pub fn finish_streams(&mut self) -> Result<(), RunError> {
+        match self.interface.take() {
+            Some(t) => t.finish().map_err(table_err),
+            None => Ok(()),
         }
-        w.flush().map_err(io(&path))
     }
 
     /// `summary.json`, atomically.
@@ -141,11 +161,12 @@ impl Observer for ResultsWriter {
             w.flush().map_err(io(&path))?;
         }
         if let Some(w) = self.interface.as_mut() {
-            let path = dir.join("interface.csv");
-            let mut row = vec![format!("{:.9e}", r.t)];
-            row.extend(r.soil_interface.iter().chain(r.contact_force).map(|v| format!("{v:.12e}")));
-            w.write_record(&row).map_err(csv_err(&path))?;
-            w.flush().map_err(io(&path))?;
+            let row = &mut self.interface_row;
+            row[0] = r.t;
+            for (o, v) in row[1..].iter_mut().zip(r.soil_interface.iter().chain(r.contact_force)) {
+                *o = *v;
+            }
+            w.push_row(row).map_err(table_err)?;
         }
         self.completed_windows = r.window;
         if let Some(bar) = &self.progress {
@@ -164,6 +185,8 @@ pub struct IterationSummary {
     pub mean_iterations: f64,
     pub max_iterations: usize,
     pub unconverged_instants: usize,
+    /// Instants that started again with the fallback scheme (`fallback`).
+    pub fallback_instants: usize,
 }
 
 impl IterationSummary {
@@ -174,6 +197,7 @@ impl IterationSummary {
             mean_iterations: s.mean(),
             max_iterations: s.max_iterations,
             unconverged_instants: s.unconverged,
+            fallback_instants: s.fallbacks,
         }
     }
 }
@@ -214,10 +238,15 @@ pub struct Summary {
     pub track_soil: Option<IterationSummary>,
     pub contact: Option<IterationSummary>,
     pub wall_seconds: f64,
-    /// Of `wall_seconds`: the static start, and the time-stepping windows after it (the rest
-    /// is setup: starting the nodes, factorisations, condensation, once per study).
+    /// Of `wall_seconds`: starting, checking and setting up the nodes (factorisations,
+    /// condensation; the soil's from the study's cache after its first passage), the static
+    /// start, the time-stepping windows after it, a study's settlement and rest on the settled
+    /// soil after the passage, and collecting and writing the records.
+    pub setup_seconds: f64,
     pub static_start_seconds: f64,
     pub windows_seconds: f64,
+    pub settle_and_rest_seconds: f64,
+    pub records_seconds: f64,
     pub nodes: Vec<NodeSummary>,
     pub verification: Option<Verification>,
 }

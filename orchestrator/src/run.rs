@@ -96,7 +96,7 @@ pub fn run_passage(scenario: &Scenario, options: &RunOptions, hook: Option<&mut 
         Transport::Ipc => start_and_check(scenario, &run_id).map(|(s, c)| (Some(s), c)).map_err(|e| (e, None))?,
         Transport::InProcess => (None, crate::check::check_scenario(scenario).map_err(|e| (e, None))?),
     };
-    let mut writer = ResultsWriter::create(&dir, &scenario.text).map_err(|e| (e, None))?;
+    let mut writer = ResultsWriter::create(&dir, &scenario.text, scenario.record_level()).map_err(|e| (e, None))?;
     let mut nodes: Vec<NodeSummary> = Vec::new();
     let mut salvaged = Vec::new();
     let result = match supervisor {
@@ -107,6 +107,7 @@ pub fn run_passage(scenario: &Scenario, options: &RunOptions, hook: Option<&mut 
         n.estimated_memory_bytes = checked.nodes.iter().find(|c| c.role == n.role).map_or(0, |c| c.report.memory_bytes);
     }
     writer.finish_progress();
+    let streams_closed = writer.finish_streams();
     let mut summary = Summary {
         status: "completed".into(),
         error: None,
@@ -120,18 +121,25 @@ pub fn run_passage(scenario: &Scenario, options: &RunOptions, hook: Option<&mut 
         track_soil: None,
         contact: None,
         wall_seconds: 0.0,
+        setup_seconds: 0.0,
         static_start_seconds: 0.0,
         windows_seconds: 0.0,
+        settle_and_rest_seconds: 0.0,
+        records_seconds: 0.0,
         nodes,
         verification: None,
     };
     let mut kept = Vec::new();
     let outcome = match result {
         Ok((stats, records)) => {
+            let writing = Instant::now();
             for (role, r) in &records {
                 if let Err(e) = writer.write_records(*role, r) {
                     return Err((e, Some(dir)));
                 }
+            }
+            if let Err(e) = streams_closed {
+                return Err((e, Some(dir)));
             }
             if scenario.node(Role::Soil).is_some() {
                 summary.track_soil = Some(IterationSummary::new(scenario.track_soil.scheme.as_str(), &stats.track_soil));
@@ -146,6 +154,10 @@ pub fn run_passage(scenario: &Scenario, options: &RunOptions, hook: Option<&mut 
             summary.verification = verify_chains(scenario, &records);
             summary.static_start_seconds = stats.static_start_seconds;
             summary.windows_seconds = stats.wall_seconds - stats.static_start_seconds;
+            summary.settle_and_rest_seconds = stats.settle_and_rest_seconds;
+            summary.records_seconds = stats.finish_seconds + writing.elapsed().as_secs_f64();
+            let after_setup = stats.wall_seconds + summary.settle_and_rest_seconds + summary.records_seconds;
+            summary.setup_seconds = (started.elapsed().as_secs_f64() - after_setup).max(0.0);
             kept = records;
             Ok(())
         }
@@ -280,13 +292,18 @@ fn drive(
             return Err(e);
         }
     };
+    let mut stats = stats;
+    let after = std::time::Instant::now();
     if let Some(h) = hook.as_deref_mut() {
         h.after(&mut graph, &master)?;
     }
+    stats.settle_and_rest_seconds = after.elapsed().as_secs_f64();
+    let finish = std::time::Instant::now();
     let mut records = Vec::new();
     for s in [graph.vehicle, Some(graph.track), graph.soil, graph.settlement].into_iter().flatten() {
         records.push((s.role(), s.finish()?));
     }
+    stats.finish_seconds = finish.elapsed().as_secs_f64();
     Ok((stats, records))
 }
 

@@ -41,6 +41,21 @@ fn err(field: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
     ScenarioError { field: field.into(), reason: reason.into() }
 }
 
+/// Which files a run writes besides `summary.json` (`run.records`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RecordLevel {
+    /// `summary.json` only.
+    None,
+    /// And `windows.csv`, one line per coupling window (iterations, residuals): a jump-step
+    /// study's passages by default (the study's own results do not depend on it).
+    Summary,
+    /// And the heavy records as Parquet: `interface.parquet` (the committed interface state of
+    /// every window) and `records/<role>.parquet` (every series each node recorded); a single
+    /// run's default.
+    Full,
+}
+
 /// How the orchestrator reaches its nodes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -125,6 +140,10 @@ struct RawRun {
     /// Start from the static equilibrium of the coupled system at t = 0.
     #[serde(default)]
     static_start: bool,
+    /// What the run writes ([`RecordLevel`]); absent: `full` for a run, `summary` for each
+    /// passage of a study.
+    #[serde(default)]
+    records: Option<RecordLevel>,
 }
 
 fn one() -> toml::Value {
@@ -187,6 +206,8 @@ pub struct Scenario {
     pub startup_timeout: Duration,
     pub transport: Transport,
     pub static_start: bool,
+    /// `run.records` as given (None: the run's or study's default, [`Scenario::record_level`]).
+    pub records: Option<RecordLevel>,
     pub track_soil: CouplingSettings,
     pub contact: CouplingSettings,
     /// The `[interfaces]` section as TOML text.
@@ -203,6 +224,11 @@ pub struct Scenario {
 impl Scenario {
     pub fn dt_z(&self) -> f64 {
         self.dt_r * self.n_tm as f64
+    }
+
+    /// What a run of this scenario writes: `run.records`, else everything.
+    pub fn record_level(&self) -> RecordLevel {
+        self.records.unwrap_or(RecordLevel::Full)
     }
 
     /// Shorten (or lengthen) the run to `duration` seconds, rounded to whole soil steps.
@@ -274,8 +300,12 @@ impl Scenario {
                 format!("must be a whole number of soil steps dt_Z = {dt_z:.9} s (is {windows_f:.6} of them)"),
             ));
         }
+        let contact = contact_defaults(text, raw.coupling.contact);
         raw.coupling.track_soil.validate("coupling.track_soil").map_err(|(f, r)| err(f, r))?;
-        raw.coupling.contact.validate("coupling.contact").map_err(|(f, r)| err(f, r))?;
+        if raw.coupling.track_soil.fallback != crate::coupling::Fallback::None {
+            return Err(err("coupling.track_soil.fallback", "a fallback scheme is for the wheel-rail contact only (`[coupling.contact] fallback`)"));
+        }
+        contact.validate("coupling.contact").map_err(|(f, r)| err(f, r))?;
 
         let mut nodes = Vec::new();
         for (role, table) in [
@@ -300,8 +330,9 @@ impl Scenario {
             startup_timeout: Duration::from_secs_f64(run.startup_timeout),
             transport: run.transport,
             static_start: run.static_start,
+            records: run.records,
             track_soil: raw.coupling.track_soil,
-            contact: raw.coupling.contact,
+            contact,
             interfaces: toml::to_string(&raw.interfaces).expect("a TOML table serialises"),
             nodes,
             base_dir,
@@ -324,6 +355,25 @@ impl Scenario {
             },
         })
     }
+}
+
+/// `[coupling.contact]` with the contact's own defaults ([`CouplingSettings::contact_default`])
+/// for the keys the scenario leaves out: serde fills a partly given section from
+/// `CouplingSettings::default()`, the track-soil interface's.
+fn contact_defaults(text: &str, given: CouplingSettings) -> CouplingSettings {
+    let present: toml::Table = toml::from_str::<toml::Table>(text)
+        .ok()
+        .and_then(|t| t.get("coupling")?.get("contact")?.as_table().cloned())
+        .unwrap_or_default();
+    let (Ok(toml::Value::Table(mut merged)), Ok(toml::Value::Table(given_table))) = (toml::Value::try_from(CouplingSettings::contact_default()), toml::Value::try_from(given)) else {
+        return given;
+    };
+    for key in present.keys() {
+        if let Some(v) = given_table.get(key) {
+            merged.insert(key.clone(), v.clone());
+        }
+    }
+    toml::Value::Table(merged).try_into().unwrap_or(given)
 }
 
 fn positive(field: &str, v: f64) -> Result<(), ScenarioError> {
@@ -363,6 +413,30 @@ mod tests {
         for (name, text, _) in BUILT_IN {
             Scenario::parse(text, PathBuf::from(".")).unwrap_or_else(|e| panic!("{name}: {e}"));
         }
+    }
+
+    #[test]
+    fn a_partial_contact_section_keeps_the_contact_defaults() {
+        let s = parse(&format!("{MINIMAL}[coupling.contact]\nscheme = \"block-broyden\"\nmax_iterations = 300\n")).unwrap();
+        let d = CouplingSettings::contact_default();
+        assert_eq!(s.contact.max_iterations, 300);
+        assert_eq!((s.contact.absolute_tolerance, s.contact.fallback, s.contact.aitken_per_port), (d.absolute_tolerance, d.fallback, d.aitken_per_port));
+        let s = parse(&format!("{MINIMAL}[coupling.contact]\nfallback = \"none\"\nabsolute_tolerance = 1e-3\n")).unwrap();
+        assert_eq!((s.contact.fallback, s.contact.absolute_tolerance, s.contact.scheme), (crate::coupling::Fallback::None, 1e-3, d.scheme));
+        assert_eq!(parse(MINIMAL).unwrap().contact, d);
+        let e = parse(&format!("{MINIMAL}[coupling.track_soil]\nfallback = \"aitken\"\n")).unwrap_err();
+        assert_eq!(e.field, "coupling.track_soil.fallback", "{e}");
+    }
+
+    #[test]
+    fn records_default_to_full_for_a_run_and_take_the_three_levels() {
+        assert_eq!(parse(MINIMAL).unwrap().record_level(), RecordLevel::Full);
+        for (v, level) in [("none", RecordLevel::None), ("summary", RecordLevel::Summary), ("full", RecordLevel::Full)] {
+            let s = parse(&MINIMAL.replace("n_tm = 2", &format!("n_tm = 2\nrecords = \"{v}\""))).unwrap();
+            assert_eq!(s.record_level(), level);
+        }
+        let e = parse(&MINIMAL.replace("n_tm = 2", "n_tm = 2\nrecords = \"all\"")).unwrap_err();
+        assert_eq!(e.field, "run.records", "{e}");
     }
 
     #[test]

@@ -89,6 +89,11 @@ pub struct JumpRecord {
     /// Wall time of the jump step, s, and of each node's calls in its passage, s.
     pub wall_seconds: f64,
     pub node_seconds: BTreeMap<String, f64>,
+    /// The passage's wall time by phase, s: `setup` (nodes started, checked and set up),
+    /// `static_start`, `windows`, `settle_and_rest` (the jump step and the track's rest on the
+    /// settled soil) and `records` (collecting and writing them).
+    #[serde(default)]
+    pub phase_seconds: BTreeMap<String, f64>,
 }
 
 /// The study's checkpoint: what the next jump step needs (file names relative to the study
@@ -279,6 +284,8 @@ const SOIL_SETUP: &str = "state/soil-setup";
 /// voids, not once per passage), unless the scenario names a folder itself.
 fn passage_scenario(base: &Scenario, irregularity: Option<&Path>, voids: &[usize], soil_setup: &Path) -> Result<Scenario, RunError> {
     let mut sc = base.clone();
+    // A passage's heavy records are few users' business; `run.records` asks for them.
+    sc.records = Some(base.records.unwrap_or(crate::scenario::RecordLevel::Summary));
     let edit = |section: &str, f: &mut dyn FnMut(&mut toml::Table)| -> String {
         let mut t: toml::Table = toml::from_str(section).unwrap_or_default();
         f(&mut t);
@@ -560,6 +567,16 @@ fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &Rest
         contact_iterations_max: summary.contact.as_ref().map_or(0, |t| t.max_iterations),
         wall_seconds: started.elapsed().as_secs_f64(),
         node_seconds: summary.nodes.iter().map(|n| (n.role.to_string(), n.seconds)).collect(),
+        phase_seconds: [
+            ("setup", summary.setup_seconds),
+            ("static_start", summary.static_start_seconds),
+            ("windows", summary.windows_seconds),
+            ("settle_and_rest", summary.settle_and_rest_seconds),
+            ("records", summary.records_seconds),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect(),
     })
 }
 

@@ -194,26 +194,13 @@ pub fn assert_all_clean(f: &Finished) {
     }
 }
 
-/// `records/<role>.csv` as (time, columns).
+/// `records/<role>.parquet` as (time, columns).
 pub fn read_records(dir: &Path, role: &str) -> (Vec<f64>, Vec<Vec<f64>>) {
-    let path = dir.join("records").join(format!("{role}.csv"));
-    let mut reader = csv::Reader::from_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let (mut t, mut cols) = (Vec::new(), Vec::new());
-    for row in reader.records() {
-        let row = row.expect("csv row");
-        let values: Vec<f64> = row.iter().map(|v| v.parse().expect("number")).collect();
-        t.push(values[0]);
-        if cols.is_empty() {
-            cols = vec![Vec::new(); values.len() - 1];
-        }
-        for (c, v) in cols.iter_mut().zip(&values[1..]) {
-            c.push(*v);
-        }
-    }
-    (t, cols)
+    let Records { t, columns, .. } = Records::read(dir, role);
+    (t, columns)
 }
 
-/// `records/<role>.csv` with its column names (the time column left out).
+/// `records/<role>.parquet` with its column names (the time column left out).
 pub struct Records {
     pub t: Vec<f64>,
     pub names: Vec<String>,
@@ -222,11 +209,13 @@ pub struct Records {
 
 impl Records {
     pub fn read(dir: &Path, role: &str) -> Self {
-        let path = dir.join("records").join(format!("{role}.csv"));
-        let mut reader = csv::Reader::from_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        let names = reader.headers().expect("csv header").iter().skip(1).map(str::to_string).collect();
-        let (t, columns) = read_records(dir, role);
-        Records { t, names, columns }
+        let path = dir.join("records").join(format!("{role}.parquet"));
+        let table = tttz_table::read(&path).unwrap_or_else(|e| panic!("{e}"));
+        let mut names = table.names.into_iter();
+        let mut columns = table.columns.into_iter();
+        assert_eq!(names.next().as_deref(), Some("t_s"), "{}: the first column is the time", path.display());
+        let t = columns.next().unwrap_or_default();
+        Records { t, names: names.collect(), columns: columns.collect() }
     }
 
     /// The columns whose name passes `pick`, cloned.

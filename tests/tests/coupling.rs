@@ -179,13 +179,19 @@ fn default_scenario_starts_the_paper_case_through_the_process_graph() {
     let summary = read_summary(&out);
     assert_eq!(summary["status"], "completed");
     assert_eq!(summary["windows_completed"], summary["windows_planned"]);
-    for name in ["windows.csv", "interface.csv", "scenario.toml", "records/track.csv"] {
+    for name in ["windows.csv", "interface.parquet", "scenario.toml", "records/track.parquet"] {
         assert!(out.join(name).is_file(), "{name} missing");
     }
+    // The interface state of the static start and of every window, in SI units.
+    let interface = tttz_table::read(&out.join("interface.parquet")).unwrap();
+    assert_eq!(interface.rows() as u64, summary["windows_planned"].as_u64().unwrap() + 1);
+    assert_eq!(interface.names[0], "t_s");
+    let wheel = interface.column("wheel_rail_force[0]").expect("wheel-rail forces in interface.parquet");
+    assert!(wheel.iter().all(|f| (40e3..120e3).contains(f)), "wheel 0 at {:?} N", &wheel[..3]);
     // The vehicle records car-body, bogie and wheelset accelerations and wheel-rail forces.
-    let header = std::fs::read_to_string(out.join("records/vehicle.csv")).unwrap().lines().next().unwrap().to_string();
+    let vehicle = Records::read(&out, "vehicle");
     for column in ["car0_body_acc_m/s2", "car2_rear_bogie_acc_m/s2", "wheel23_right_force_N", "wheelset11_acc_m/s2"] {
-        assert!(header.split(',').any(|c| c == column), "{column} not recorded: {header}");
+        assert!(vehicle.names.iter().any(|c| c == column), "{column} not recorded: {:?}", vehicle.names);
     }
     // The adequacy floor for the default model: at least 40,000 soil DOFs.
     let soil = summary["nodes"].as_array().unwrap().iter().find(|n| n["role"] == "soil").unwrap();

@@ -92,6 +92,17 @@ fn issue4_quick_study_settles_fast_then_slower_within_the_threshold() {
         for file in [format!("settlement/step-{k:03}.csv"), format!("settlement/step-{k:03}-columns.csv"), format!("irregularity/step-{k:03}.csv"), format!("passages/step-{k:03}/summary.json")] {
             assert!(out.join(&file).is_file(), "{file} missing");
         }
+        // Issue 19: a study's passages keep `run.records = "summary"`: the windows, not the
+        // heavy interface and node records.
+        let passage = out.join(format!("passages/step-{k:03}"));
+        assert!(passage.join("windows.csv").is_file(), "step {k}: windows.csv missing");
+        assert!(!passage.join("interface.parquet").exists() && !passage.join("records").exists(), "step {k}: heavy records written");
+    }
+    // Issue 19: each jump step's wall time by phase adds up to its passage's wall time.
+    for r in &steps {
+        let phases = r["phase_seconds"].as_object().expect("phase_seconds");
+        let sum: f64 = ["setup", "static_start", "windows", "settle_and_rest", "records"].iter().map(|k| phases[*k].as_f64().unwrap()).sum();
+        assert!(sum > 0.0 && sum <= num(r, "wall_seconds") * 1.001, "phases {phases:?} against {} s", r["wall_seconds"]);
     }
     // Issue 14: each node's memory as its `Check` estimated it and as it measured it; the soil
     // (the node the size guard is for) within 25% in the passage that sets it up.
@@ -202,7 +213,7 @@ fn issue4_resumed_study_gives_the_same_results_as_an_uninterrupted_one() {
     let mut worst: f64 = 0.0;
     for (ra, rb) in a.iter().zip(&b) {
         for (key, va) in ra.as_object().unwrap() {
-            if key == "wall_seconds" || key == "node_seconds" {
+            if key == "wall_seconds" || key == "node_seconds" || key == "phase_seconds" {
                 continue;
             }
             let vb = &rb[key];

@@ -74,8 +74,9 @@ fn issue15_every_point_gives_what_its_scenario_gives_alone() {
         let alone = s.dir.join(format!("alone-{k}"));
         let r = orchestrator(&["run".as_ref(), point.join("scenario.toml").as_os_str(), "--out".as_ref(), alone.as_os_str()], &[]);
         assert_eq!(r.code, Some(0), "{}", r.stderr);
-        for file in ["records/vehicle.csv", "records/track.csv", "records/soil.csv", "windows.csv"] {
-            let (a, b) = (std::fs::read_to_string(point.join(file)).unwrap(), std::fs::read_to_string(alone.join(file)).unwrap());
+        assert!(std::fs::read_to_string(point.join("windows.csv")).unwrap() == std::fs::read_to_string(alone.join("windows.csv")).unwrap(), "point {k}: windows.csv differs from the scenario run alone");
+        for file in ["records/vehicle.parquet", "records/track.parquet", "records/soil.parquet", "interface.parquet"] {
+            let (a, b) = (tttz_table::read(&point.join(file)).unwrap(), tttz_table::read(&alone.join(file)).unwrap());
             assert!(a == b, "point {k}: {file} differs from the scenario run alone");
         }
         let (a, b) = (read_summary(point), read_summary(&alone));

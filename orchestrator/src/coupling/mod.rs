@@ -44,6 +44,26 @@ impl Scheme {
     }
 }
 
+/// The scheme an instant starts again with when its own did not converge within
+/// `max_iterations` (before `on_divergence` applies): a robust one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Fallback {
+    None,
+    GaussSeidel,
+    Aitken,
+}
+
+impl Fallback {
+    fn scheme(self) -> Option<Scheme> {
+        match self {
+            Fallback::None => None,
+            Fallback::GaussSeidel => Some(Scheme::GaussSeidel),
+            Fallback::Aitken => Some(Scheme::Aitken),
+        }
+    }
+}
+
 /// What to do when an instant does not converge within `max_iterations`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -66,6 +86,9 @@ pub struct CouplingSettings {
     /// while the interface is at rest.
     pub absolute_tolerance: f64,
     pub max_iterations: usize,
+    /// Contact only: the scheme a non-converged instant starts again with, from the same
+    /// prediction, with another `max_iterations` ([`Fallback`]).
+    pub fallback: Fallback,
     pub on_divergence: OnDivergence,
     /// Relaxation factor of Gauss-Seidel, and of the first iteration of Aitken and IQN-ILS.
     pub relaxation: f64,
@@ -97,6 +120,7 @@ impl Default for CouplingSettings {
             tolerance: 1e-7,
             absolute_tolerance: 1e-12,
             max_iterations: 100,
+            fallback: Fallback::None,
             on_divergence: OnDivergence::Error,
             relaxation: 1.0,
             reuse: 8,
@@ -113,9 +137,18 @@ impl CouplingSettings {
     /// default passage (track solves per vehicle-track step, all track-soil passes counted):
     /// spatial train 2.21 (Aitken with one factor reset every step 3.98, Aitken per port and
     /// carried 2.58, IQN-ILS 3.8-4.0: the nonlinear contact makes its reused secants stale);
-    /// vertical train 1.65 (Aitken reset 2.02, per port and carried 1.65).
+    /// vertical train 1.65 (Aitken reset 2.02, per port and carried 1.65). Block Broyden's
+    /// learned blocks can mislead it for good at a contact kink (the spatial default study's
+    /// 14th passage: relative residual 0.2 after 300 iterations at t = 1.4788 s, many voids
+    /// under the last car), so an instant it does not converge starts again with Aitken.
     pub fn contact_default() -> Self {
-        CouplingSettings { scheme: Scheme::BlockBroyden, absolute_tolerance: 1e-6, contact_forcing: 0.0, aitken_per_port: true, ..Default::default() }
+        CouplingSettings { scheme: Scheme::BlockBroyden, absolute_tolerance: 1e-6, contact_forcing: 0.0, aitken_per_port: true, fallback: Fallback::Aitken, ..Default::default() }
+    }
+
+    /// The accelerator of the fallback scheme, if any.
+    pub fn build_fallback(&self, ports: &[std::ops::Range<usize>]) -> Option<Box<dyn Accelerator>> {
+        let scheme = self.fallback.scheme()?;
+        Some(CouplingSettings { scheme, ..*self }.build(ports))
     }
 
     pub fn validate(&self, field: &str) -> Result<(), (String, String)> {
@@ -200,6 +233,8 @@ pub struct IterationStats {
     pub iterations: usize,
     pub max_iterations: usize,
     pub unconverged: usize,
+    /// Instants that started again with the fallback scheme.
+    pub fallbacks: usize,
 }
 
 impl IterationStats {

@@ -7,7 +7,7 @@
 //! `total_cycles` (N_p), `jump_steps`, `settlement_a_mm`, `settlement_b_mm`,
 //! `max_settlement_mm`, `bending_angle_permille`, `tqi_left_mm`, `tqi_right_mm`,
 //! `sperling_vertical` and `car_body_max_acc_g` (the first car), `max_wheel_rail_force_kn`
-//! (a run's from `records/vehicle.csv`), `max_soil_acc_m_s2`, `windows_completed`,
+//! (a run's from `records/vehicle.parquet`), `max_soil_acc_m_s2`, `windows_completed`,
 //! `track_soil_iterations`, `contact_iterations` (means per instant), `static_start_seconds`,
 //! `windows_seconds`, `peak_memory_mb` (all nodes), `verification_max_relative_error` (chains),
 //! `node_seconds.<role>`; and `summary.<path>` for any value of `summary.json` (`.`-separated,
@@ -87,16 +87,16 @@ fn at_path<'a>(v: &'a Value, path: &str) -> Option<&'a Value> {
     })
 }
 
-/// The largest wheel-rail force of a run, kN, from its vehicle records.
+/// The largest wheel-rail force of a run, kN, from its vehicle records (`run.records = "full"`).
 fn max_wheel_force(dir: &Path) -> Option<f64> {
-    let mut r = csv::Reader::from_path(dir.join("records").join("vehicle.csv")).ok()?;
-    let cols: Vec<usize> = r.headers().ok()?.iter().enumerate().filter(|(_, h)| h.starts_with("wheel") && h.ends_with("_force_N")).map(|(i, _)| i).collect();
-    let mut max = f64::NEG_INFINITY;
-    for row in r.records().map_while(Result::ok) {
-        for &c in &cols {
-            max = max.max(row.get(c).and_then(|v| v.parse().ok()).unwrap_or(f64::NEG_INFINITY));
-        }
-    }
+    let table = tttz_table::read(&dir.join("records").join("vehicle.parquet")).ok()?;
+    let max = table
+        .names
+        .iter()
+        .zip(&table.columns)
+        .filter(|(h, _)| h.starts_with("wheel") && h.ends_with("_force_N"))
+        .flat_map(|(_, c)| c.iter().copied())
+        .fold(f64::NEG_INFINITY, f64::max);
     (max.is_finite()).then_some(max / 1e3)
 }
 

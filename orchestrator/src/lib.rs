@@ -9,6 +9,7 @@
 pub mod check;
 pub mod coupling;
 pub mod error;
+pub mod jump_record;
 pub mod multirate;
 pub mod report;
 pub mod results;

@@ -16,6 +16,12 @@
 //! With N_TM = 1 and converged interfaces this is the monolithic Newmark solution of the
 //! coupled system, which is what `tests/` checks.
 //!
+//! In the code: [`Master::march`] loops over the windows; a `Marcher` holds what the windows
+//! share, the committed interface state at `t0` (`Committed`, changed only by the commit) apart
+//! from the buffers the passes overwrite (`Scratch`), with one method per step: `predict` (1),
+//! `pass_vehicle_track` (2, with `contact_step` per sub-step), `step_soil` (3), `iterate` (the
+//! passes and the test of 4) and `commit`.
+//!
 //! With `run.static_start` a static window comes first: the same iterations with `dt = 0`
 //! trials at t = 0, so the run starts from the static equilibrium of the coupled system under
 //! the loads of t = 0 (no transient from dropping the train on the track).
@@ -253,17 +259,144 @@ impl<'s> Master<'s> {
     pub fn march(&self, g: &mut Graph, observer: &mut dyn Observer) -> Result<MarchStats, RunError> {
         let started = Instant::now();
         let sc = self.scenario;
-        let (n_tm, dt_r, dt_z) = (sc.n_tm as usize, sc.dt_r, sc.dt_z());
-        let plans = self.plans(g)?;
-        let mut clock = Clock::default();
-        let mut stats = MarchStats::default();
+        let mut m = Marcher::new(self, g)?;
+        // Window -1 is the static start (every node at rest under the loads of t = 0), then
+        // the regular windows.
+        let first = if sc.static_start { -1i64 } else { 0 };
+        for wi in first..sc.windows as i64 {
+            if INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
+                return Err(RunError::Interrupted);
+            }
+            let w = Window::new(sc, wi);
+            m.predict(&w);
+            let passes = m.iterate(g, &w)?;
+            m.commit(g, &w)?;
+            if !w.is_static {
+                m.stats.windows += 1;
+            }
+            observer.window(&WindowReport {
+                window: if w.is_static { 0 } else { wi as usize + 1 },
+                t: w.t1,
+                iterations: passes.iterations,
+                residual: passes.residual,
+                converged: passes.converged,
+                contact_iterations: passes.contact_sum,
+                contact_max: passes.contact_max,
+                contact_solves: passes.contact_solves,
+                soil_interface: &m.committed.x0,
+                contact_force: &m.committed.f_last,
+            })?;
+            if w.is_static {
+                m.stats.static_start_seconds = started.elapsed().as_secs_f64();
+            }
+        }
+        let mut stats = m.stats;
+        stats.wall_seconds = started.elapsed().as_secs_f64();
+        stats.node_seconds = [Role::Vehicle, Role::Track, Role::Soil, Role::Settlement]
+            .into_iter()
+            .map(|r| (r, m.clock.per_role[r as usize].as_secs_f64()))
+            .collect();
+        Ok(stats)
+    }
+}
 
-        let nx: usize = self.soil_interface_ports.iter().map(|p| p.len).sum();
-        let nf: usize = self.contact_ports.iter().map(|p| p.len).sum();
-        let mut ts = Interface::new(sc.track_soil, &self.soil_interface_ports, dt_z);
-        let mut contact = Interface::new(sc.contact, &self.contact_ports, dt_r);
+/// One coupling window of Algorithm 2: from the common instant `t0` to `t1` in `n_sub`
+/// vehicle-track steps of `h_r` and one soil step of `h_z` (the static start: one `dt = 0`
+/// trial of each at t = 0).
+struct Window {
+    is_static: bool,
+    t0: f64,
+    t1: f64,
+    n_sub: usize,
+    h_r: f64,
+    h_z: f64,
+    /// The vehicle-track step number at `t0`, and the soil's step number at `t1`.
+    step0: u64,
+    soil_step: u64,
+}
 
-        // Committed interface states at t0 and one window before; initial values from setup.
+impl Window {
+    fn new(sc: &Scenario, wi: i64) -> Self {
+        if wi < 0 {
+            return Window { is_static: true, t0: 0.0, t1: 0.0, n_sub: 1, h_r: 0.0, h_z: 0.0, step0: 0, soil_step: 0 };
+        }
+        let (w, n_tm) = (wi as usize, sc.n_tm as usize);
+        let dt_z = sc.dt_z();
+        Window { is_static: false, t0: w as f64 * dt_z, t1: (w + 1) as f64 * dt_z, n_sub: n_tm, h_r: sc.dt_r, h_z: dt_z, step0: (w * n_tm) as u64, soil_step: w as u64 + 1 }
+    }
+
+    /// Vehicle-track step number and time of sub-step `j` (1-based).
+    fn sub_step(&self, j: usize) -> (u64, f64) {
+        (if self.is_static { 0 } else { self.step0 + j as u64 }, self.t0 + j as f64 * self.h_r)
+    }
+}
+
+/// The interface state committed at the last common instant: what the next window starts
+/// from. Changed only by [`Marcher::commit`].
+struct Committed {
+    /// The soil interface state at `t0` and one window before (for the prediction).
+    x0: Vec<f64>,
+    x_prev: Vec<f64>,
+    /// The wheel-rail forces of the last vehicle-track step and of the one before it.
+    f_last: Vec<f64>,
+    f_before: Vec<f64>,
+    /// The relative track-soil residual of the last window's first pass (the contact's
+    /// forcing term starts from it).
+    first_residual: f64,
+}
+
+/// Buffers the passes over a window overwrite.
+struct Scratch {
+    /// The soil interface iterate at `t1`, its image `H(x)`, and its value at a sub-step.
+    x: Vec<f64>,
+    x_tilde: Vec<f64>,
+    x_sub: Vec<f64>,
+    /// The contact forces of the current iteration's image.
+    f_tilde: Vec<f64>,
+    /// The contact forces converged at each sub-step of the last pass over the window (the
+    /// next pass starts from them), and at the window's start.
+    f_pass: Vec<Vec<f64>>,
+    f_window_start: Vec<f64>,
+    track_in: Vec<f64>,
+    track_out: Vec<f64>,
+    vehicle_in: Vec<f64>,
+    soil_in: Vec<f64>,
+    soil_out: Vec<f64>,
+    settlement_in: Vec<f64>,
+}
+
+/// What the passes over one window did.
+struct Passes {
+    /// Soil solves (1 when the prediction was good enough) and the last residual.
+    iterations: usize,
+    residual: Residual,
+    converged: bool,
+    /// Contact iterations of the window's vehicle-track steps over all passes: sum, largest,
+    /// and how many steps were iterated.
+    contact_sum: usize,
+    contact_max: usize,
+    contact_solves: usize,
+}
+
+/// The state of one run's time marching: the port plans, both interfaces' iterations, the
+/// committed state and the scratch buffers, and the run's counters.
+struct Marcher {
+    plans: Plans,
+    ts: Interface,
+    contact: Interface,
+    committed: Committed,
+    scratch: Scratch,
+    clock: Clock,
+    stats: MarchStats,
+}
+
+impl Marcher {
+    fn new(master: &Master, g: &Graph) -> Result<Self, RunError> {
+        let sc = master.scenario;
+        let plans = master.plans(g)?;
+        let nx: usize = master.soil_interface_ports.iter().map(|p| p.len).sum();
+        let nf: usize = master.contact_ports.iter().map(|p| p.len).sum();
+        // Committed interface states at t = 0 from the nodes' setup.
         let mut x0 = vec![0.0; nx];
         let mut f_last = vec![0.0; nf];
         if let Some(s) = &g.soil {
@@ -272,220 +405,207 @@ impl<'s> Master<'s> {
         if let Some(v) = &g.vehicle {
             plans.vehicle_to_f.apply(&v.info().initial_output, &mut f_last);
         }
-        let mut x_prev = x0.clone();
-        // Contact forces: converged at each sub-step of the last pass over the window (the
-        // next pass starts from them), and at the sub-step before the current one.
-        let mut f_pass = vec![vec![0.0; nf]; n_tm.max(1)];
-        let mut f_before = f_last.clone();
-        let mut x = vec![0.0; nx];
-        let mut x_tilde = vec![0.0; nx];
-        let mut x_sub = vec![0.0; nx];
-        let mut f_tilde = vec![0.0; nf];
-        let mut track_in = vec![0.0; g.track.info().input_len()];
-        let mut track_out = vec![0.0; g.track.info().output_len()];
-        let mut vehicle_in = vec![0.0; g.vehicle.as_ref().map_or(0, |v| v.info().input_len())];
-        let mut soil_in = vec![0.0; g.soil.as_ref().map_or(0, |s| s.info().input_len())];
-        let mut soil_out = vec![0.0; g.soil.as_ref().map_or(0, |s| s.info().output_len())];
-        let mut settlement_in = vec![0.0; g.settlement.as_ref().map_or(0, |s| s.info().input_len())];
-        let mut first_residual = 1.0;
-
-        // Window -1 is the static start (every node at rest under the loads of t = 0), then
-        // the regular windows.
-        let first = if sc.static_start { -1i64 } else { 0 };
-        for wi in first..sc.windows as i64 {
-            if INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
-                return Err(RunError::Interrupted);
-            }
-            let is_static = wi < 0;
-            let w = wi.max(0) as usize;
-            let (t0, t1, n_sub, h_r, h_z) = if is_static {
-                (0.0, 0.0, 1, 0.0, 0.0)
-            } else {
-                (w as f64 * dt_z, (w + 1) as f64 * dt_z, n_tm, dt_r, dt_z)
-            };
-            let step0 = if is_static { 0 } else { (w * n_tm) as u64 };
-            let soil_step = if is_static { 0 } else { w as u64 + 1 };
-            for i in 0..nx {
-                x[i] = if is_static { x0[i] } else { 2.0 * x0[i] - x_prev[i] };
-            }
-            ts.accelerator.begin();
-            let f_window_start = f_last.clone();
-            let (mut iterations, mut converged) = (0, g.soil.is_none());
-            let mut residual = Residual { norm: 0.0, reference: 0.0 };
-            let (mut c_sum, mut c_max, mut c_solves) = (0, 0, 0);
-            // The residual this pass is expected to leave, for the contact's forcing term: the
-            // last pass's times the usual contraction (the first pass: the last window's first).
-            let tight = contact.convergence.relative;
-            let mut expected = first_residual;
-            let mut loose;
-            loop {
-                iterations += 1;
-                contact.convergence.relative = if is_static || ts.settings.contact_forcing == 0.0 || g.soil.is_none() {
-                    tight
-                } else {
-                    tight.max(ts.settings.contact_forcing * expected)
-                };
-                loose = contact.convergence.relative > tight;
-                if iterations > 1 {
-                    if let Some(v) = g.vehicle.as_deref_mut() {
-                        clock.time(Role::Vehicle, || v.rollback(step0, t0))?;
-                    }
-                    clock.time(Role::Track, || g.track.rollback(step0, t0))?;
-                }
-                for j in 1..=n_sub {
-                    let step = if is_static { 0 } else { step0 + j as u64 };
-                    let t = t0 + j as f64 * h_r;
-                    let s = j as f64 / n_sub as f64;
-                    for i in 0..nx {
-                        x_sub[i] = x0[i] + (x[i] - x0[i]) * s;
-                    }
-                    plans.x_to_track.apply(&x_sub, &mut track_in);
-                    // Initial contact forces: the previous pass's at this sub-step, else the
-                    // linear extrapolation of the last two sub-steps.
-                    if iterations > 1 {
-                        f_last.copy_from_slice(&f_pass[j - 1]);
-                    } else {
-                        for (f, b) in f_last.iter_mut().zip(&mut f_before) {
-                            let last = *f;
-                            if !is_static && step > 1 {
-                                *f = 2.0 * last - *b;
-                            }
-                            *b = last;
-                        }
-                    }
-                    let k = self.contact_step(g, &plans, &mut contact, &mut clock, step, t, h_r, &mut f_last, &mut f_tilde, &mut track_in, &mut track_out, &mut vehicle_in, &mut stats)?;
-                    c_sum += k;
-                    c_max = c_max.max(k);
-                    f_pass[j - 1].copy_from_slice(&f_last);
-                    c_solves += 1;
-                    if j < n_sub {
-                        if let Some(v) = g.vehicle.as_deref_mut() {
-                            clock.time(Role::Vehicle, || v.accept(step, t))?;
-                        }
-                        clock.time(Role::Track, || g.track.accept(step, t))?;
-                    }
-                }
-                let Some(soil) = g.soil.as_deref_mut() else { break };
-                plans.track_to_soil.apply(&track_out, &mut soil_in);
-                let out = clock.time(Role::Soil, || soil.trial(soil_step, t1, h_z, &soil_in))?;
-                soil_out.copy_from_slice(out);
-                plans.soil_to_x.apply(&soil_out, &mut x_tilde);
-                residual = ts.convergence.residual(&x, &x_tilde);
-                tracing::debug!(window = wi, iterations, relative = residual.relative(), loose, "track-soil residual");
-                if iterations == 1 && !is_static {
-                    first_residual = residual.relative();
-                }
-                expected = residual.relative() * CONTRACTION;
-                if ts.convergence.is_converged(residual) {
-                    if loose {
-                        // Run this interface state again with the contact at its tolerance.
-                        expected = 0.0;
-                        continue;
-                    }
-                    converged = true;
-                    break;
-                }
-                if iterations >= ts.settings.max_iterations {
-                    if ts.settings.on_divergence == OnDivergence::Error || !residual.norm.is_finite() {
-                        return Err(RunError::NotConverged {
-                            interface: "track-soil",
-                            t: t1,
-                            iterations,
-                            residual: residual.norm,
-                            relative: residual.relative(),
-                        });
-                    }
-                    tracing::warn!(t = t1, iterations, residual = residual.norm, "track-soil interface did not converge; going on");
-                    break;
-                }
-                ts.advance(&mut x, &x_tilde);
-            }
-            ts.accelerator.end();
-            contact.convergence.relative = tight;
-            stats.track_soil.record(iterations, converged);
-            // The force one sub-step before the window's end, for the next extrapolation.
-            f_before.copy_from_slice(if n_sub >= 2 { &f_pass[n_sub - 2] } else { &f_window_start });
-
-            let step1 = step0 + if is_static { 0 } else { n_sub as u64 };
-            if let Some(v) = g.vehicle.as_deref_mut() {
-                clock.time(Role::Vehicle, || v.commit(step1, t1))?;
-            }
-            clock.time(Role::Track, || g.track.commit(step1, t1))?;
-            if let Some(soil) = g.soil.as_deref_mut() {
-                clock.time(Role::Soil, || soil.commit(soil_step, t1))?;
-                x_prev.copy_from_slice(if is_static { &x_tilde } else { &x0 });
-                x0.copy_from_slice(&x_tilde);
-            }
-            if let Some(st) = g.settlement.as_deref_mut() {
-                plans.soil_to_settlement.apply(&soil_out, &mut settlement_in);
-                clock.time(Role::Settlement, || -> Result<(), RunError> {
-                    st.trial(soil_step, t1, h_z, &settlement_in)?;
-                    st.commit(soil_step, t1)
-                })?;
-            }
-            if !is_static {
-                stats.windows += 1;
-            }
-            observer.window(&WindowReport {
-                window: if is_static { 0 } else { w + 1 },
-                t: t1,
-                iterations,
-                residual,
-                converged,
-                contact_iterations: c_sum,
-                contact_max: c_max,
-                contact_solves: c_solves,
-                soil_interface: &x0,
-                contact_force: &f_last,
-            })?;
-            if is_static {
-                stats.static_start_seconds = started.elapsed().as_secs_f64();
-            }
-        }
-        stats.wall_seconds = started.elapsed().as_secs_f64();
-        stats.node_seconds = [Role::Vehicle, Role::Track, Role::Soil, Role::Settlement]
-            .into_iter()
-            .map(|r| (r, clock.per_role[r as usize].as_secs_f64()))
-            .collect();
-        Ok(stats)
+        let len = |s: Option<&&mut dyn Subsystem>, input: bool| s.map_or(0, |s| if input { s.info().input_len() } else { s.info().output_len() });
+        let scratch = Scratch {
+            x: vec![0.0; nx],
+            x_tilde: vec![0.0; nx],
+            x_sub: vec![0.0; nx],
+            f_tilde: vec![0.0; nf],
+            f_pass: vec![vec![0.0; nf]; (sc.n_tm as usize).max(1)],
+            f_window_start: vec![0.0; nf],
+            track_in: vec![0.0; g.track.info().input_len()],
+            track_out: vec![0.0; g.track.info().output_len()],
+            vehicle_in: vec![0.0; len(g.vehicle.as_ref(), true)],
+            soil_in: vec![0.0; len(g.soil.as_ref(), true)],
+            soil_out: vec![0.0; len(g.soil.as_ref(), false)],
+            settlement_in: vec![0.0; len(g.settlement.as_ref(), true)],
+        };
+        Ok(Marcher {
+            plans,
+            ts: Interface::new(sc.track_soil, &master.soil_interface_ports, sc.dt_z()),
+            contact: Interface::new(sc.contact, &master.contact_ports, sc.dt_r),
+            committed: Committed { x_prev: x0.clone(), x0, f_before: f_last.clone(), f_last, first_residual: 1.0 },
+            scratch,
+            clock: Clock::default(),
+            stats: MarchStats::default(),
+        })
     }
 
-    /// One vehicle-track step at `t`: iterate the wheel-rail forces to convergence. Leaves both
-    /// nodes with a pending trial and `track_out` with the track's output. Returns the number of
-    /// track solves.
-    #[allow(clippy::too_many_arguments)]
-    fn contact_step(
-        &self,
-        g: &mut Graph,
-        plans: &Plans,
-        contact: &mut Interface,
-        clock: &mut Clock,
-        step: u64,
-        t: f64,
-        dt: f64,
-        f: &mut Vec<f64>,
-        f_tilde: &mut [f64],
-        track_in: &mut [f64],
-        track_out: &mut [f64],
-        vehicle_in: &mut [f64],
-        stats: &mut MarchStats,
-    ) -> Result<usize, RunError> {
+    /// Step 1: predict the soil interface state at `t1`, linearly from the last two
+    /// committed ones (at the static start: the setup's).
+    fn predict(&mut self, w: &Window) {
+        let c = &self.committed;
+        for ((x, x0), xp) in self.scratch.x.iter_mut().zip(&c.x0).zip(&c.x_prev) {
+            *x = if w.is_static { *x0 } else { 2.0 * x0 - xp };
+        }
+    }
+
+    /// Steps 2-4, passes until the soil's image of the track agrees with the iterate.
+    fn iterate(&mut self, g: &mut Graph, w: &Window) -> Result<Passes, RunError> {
+        self.ts.begin(&self.scratch.x);
+        self.scratch.f_window_start.copy_from_slice(&self.committed.f_last);
+        let mut p = Passes { iterations: 0, residual: Residual { norm: 0.0, reference: 0.0 }, converged: g.soil.is_none(), contact_sum: 0, contact_max: 0, contact_solves: 0 };
+        // The residual this pass is expected to leave, for the contact's forcing term: the
+        // last pass's times the usual contraction (the first pass: the last window's first).
+        let tight = self.contact.convergence.relative;
+        let mut expected = self.committed.first_residual;
+        loop {
+            p.iterations += 1;
+            let forcing = self.ts.settings.contact_forcing;
+            self.contact.convergence.relative = if w.is_static || forcing == 0.0 || g.soil.is_none() { tight } else { tight.max(forcing * expected) };
+            let loose = self.contact.convergence.relative > tight;
+            if p.iterations > 1 {
+                self.roll_back(g, w)?;
+            }
+            self.pass_vehicle_track(g, w, p.iterations == 1, &mut p)?;
+            let Some(residual) = self.step_soil(g, w)? else { break };
+            p.residual = residual;
+            tracing::debug!(t = w.t1, iterations = p.iterations, relative = residual.relative(), loose, "track-soil residual");
+            if p.iterations == 1 && !w.is_static {
+                self.committed.first_residual = residual.relative();
+            }
+            expected = residual.relative() * CONTRACTION;
+            if self.ts.convergence.is_converged(residual) {
+                if loose {
+                    // Run this interface state again with the contact at its tolerance.
+                    expected = 0.0;
+                    continue;
+                }
+                p.converged = true;
+                break;
+            }
+            if p.iterations >= self.ts.settings.max_iterations {
+                if self.ts.settings.on_divergence == OnDivergence::Error || !residual.norm.is_finite() {
+                    return Err(RunError::NotConverged { interface: "track-soil", t: w.t1, iterations: p.iterations, residual: residual.norm, relative: residual.relative() });
+                }
+                tracing::warn!(t = w.t1, iterations = p.iterations, residual = residual.norm, "track-soil interface did not converge; going on");
+                break;
+            }
+            self.ts.advance(&mut self.scratch.x, &self.scratch.x_tilde);
+        }
+        self.ts.end();
+        self.contact.convergence.relative = tight;
+        self.stats.track_soil.record(p.iterations, p.converged);
+        Ok(p)
+    }
+
+    /// Back to `t0` for another pass.
+    fn roll_back(&mut self, g: &mut Graph, w: &Window) -> Result<(), RunError> {
+        if let Some(v) = g.vehicle.as_deref_mut() {
+            self.clock.time(Role::Vehicle, || v.rollback(w.step0, w.t0))?;
+        }
+        self.clock.time(Role::Track, || g.track.rollback(w.step0, w.t0))
+    }
+
+    /// Step 2: vehicle and track through the window's sub-steps, the soil interface
+    /// interpolated linearly between its committed value at `t0` and the iterate at `t1`
+    /// (Algorithm 2's `mod(n_Z, N_TM) != 0` branch), the contact converged at each.
+    fn pass_vehicle_track(&mut self, g: &mut Graph, w: &Window, first_pass: bool, p: &mut Passes) -> Result<(), RunError> {
+        for j in 1..=w.n_sub {
+            let (step, t) = w.sub_step(j);
+            let s = j as f64 / w.n_sub as f64;
+            let sc = &mut self.scratch;
+            for ((xs, x0), x) in sc.x_sub.iter_mut().zip(&self.committed.x0).zip(&sc.x) {
+                *xs = x0 + (x - x0) * s;
+            }
+            self.plans.x_to_track.apply(&sc.x_sub, &mut sc.track_in);
+            // Initial contact forces: the previous pass's at this sub-step, else the linear
+            // extrapolation of the last two sub-steps.
+            let c = &mut self.committed;
+            if !first_pass {
+                c.f_last.copy_from_slice(&sc.f_pass[j - 1]);
+            } else {
+                for (f, b) in c.f_last.iter_mut().zip(&mut c.f_before) {
+                    let last = *f;
+                    if !w.is_static && step > 1 {
+                        *f = 2.0 * last - *b;
+                    }
+                    *b = last;
+                }
+            }
+            let k = self.contact_step(g, step, t, w.h_r)?;
+            p.contact_sum += k;
+            p.contact_max = p.contact_max.max(k);
+            p.contact_solves += 1;
+            self.scratch.f_pass[j - 1].copy_from_slice(&self.committed.f_last);
+            if j < w.n_sub {
+                if let Some(v) = g.vehicle.as_deref_mut() {
+                    self.clock.time(Role::Vehicle, || v.accept(step, t))?;
+                }
+                self.clock.time(Role::Track, || g.track.accept(step, t))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Step 3: the soil's trial step to `t1` with the track's interface state there; its
+    /// image `H(x)` in `x_tilde` and the residual. None without a soil node.
+    fn step_soil(&mut self, g: &mut Graph, w: &Window) -> Result<Option<Residual>, RunError> {
+        let Some(soil) = g.soil.as_deref_mut() else { return Ok(None) };
+        let sc = &mut self.scratch;
+        self.plans.track_to_soil.apply(&sc.track_out, &mut sc.soil_in);
+        let out = self.clock.time(Role::Soil, || soil.trial(w.soil_step, w.t1, w.h_z, &sc.soil_in))?;
+        sc.soil_out.copy_from_slice(out);
+        self.plans.soil_to_x.apply(&sc.soil_out, &mut sc.x_tilde);
+        Ok(Some(self.ts.convergence.residual(&sc.x, &sc.x_tilde)))
+    }
+
+    /// Step 4 once converged: commit every node at `t1` and take the window's interface state
+    /// as the committed one; the settlement node records the soil's stresses.
+    fn commit(&mut self, g: &mut Graph, w: &Window) -> Result<(), RunError> {
+        let sc = &self.scratch;
+        let c = &mut self.committed;
+        // The force one sub-step before the window's end, for the next extrapolation.
+        c.f_before.copy_from_slice(if w.n_sub >= 2 { &sc.f_pass[w.n_sub - 2] } else { &sc.f_window_start });
+        let step1 = w.step0 + if w.is_static { 0 } else { w.n_sub as u64 };
+        if let Some(v) = g.vehicle.as_deref_mut() {
+            self.clock.time(Role::Vehicle, || v.commit(step1, w.t1))?;
+        }
+        self.clock.time(Role::Track, || g.track.commit(step1, w.t1))?;
+        if let Some(soil) = g.soil.as_deref_mut() {
+            self.clock.time(Role::Soil, || soil.commit(w.soil_step, w.t1))?;
+            if w.is_static {
+                c.x_prev.copy_from_slice(&sc.x_tilde);
+            } else {
+                c.x_prev.copy_from_slice(&c.x0);
+            }
+            c.x0.copy_from_slice(&sc.x_tilde);
+        }
+        if let Some(st) = g.settlement.as_deref_mut() {
+            let sc = &mut self.scratch;
+            self.plans.soil_to_settlement.apply(&sc.soil_out, &mut sc.settlement_in);
+            self.clock.time(Role::Settlement, || -> Result<(), RunError> {
+                st.trial(w.soil_step, w.t1, w.h_z, &sc.settlement_in)?;
+                st.commit(w.soil_step, w.t1)
+            })?;
+        }
+        Ok(())
+    }
+
+    /// One vehicle-track step at `t`: iterate the wheel-rail forces (`committed.f_last`, the
+    /// starting guess in, the converged forces out) to convergence. Leaves both nodes with a
+    /// pending trial and `track_out` with the track's output. Returns the number of track
+    /// solves.
+    fn contact_step(&mut self, g: &mut Graph, step: u64, t: f64, dt: f64) -> Result<usize, RunError> {
+        let (plans, contact, clock, stats) = (&self.plans, &mut self.contact, &mut self.clock, &mut self.stats);
+        let sc = &mut self.scratch;
+        let f = &mut self.committed.f_last;
         let Some(vehicle) = g.vehicle.as_deref_mut() else {
-            let out = clock.time(Role::Track, || g.track.trial(step, t, dt, track_in))?;
-            track_out.copy_from_slice(out);
+            let out = clock.time(Role::Track, || g.track.trial(step, t, dt, &sc.track_in))?;
+            sc.track_out.copy_from_slice(out);
             return Ok(1);
         };
         contact.begin(f);
         let (mut k, mut before_fallback) = (0, 0);
         loop {
             k += 1;
-            plans.f_to_track.apply(f, track_in);
-            let out = clock.time(Role::Track, || g.track.trial(step, t, dt, track_in))?;
-            track_out.copy_from_slice(out);
-            plans.track_to_vehicle.apply(track_out, vehicle_in);
-            let out = clock.time(Role::Vehicle, || vehicle.trial(step, t, dt, vehicle_in))?;
-            plans.vehicle_to_f.apply(out, f_tilde);
-            let r = contact.convergence.residual(f, f_tilde);
+            plans.f_to_track.apply(f, &mut sc.track_in);
+            let out = clock.time(Role::Track, || g.track.trial(step, t, dt, &sc.track_in))?;
+            sc.track_out.copy_from_slice(out);
+            plans.track_to_vehicle.apply(&sc.track_out, &mut sc.vehicle_in);
+            let out = clock.time(Role::Vehicle, || vehicle.trial(step, t, dt, &sc.vehicle_in))?;
+            plans.vehicle_to_f.apply(out, &mut sc.f_tilde);
+            let r = contact.convergence.residual(f, &sc.f_tilde);
             let done = contact.convergence.is_converged(r);
             if !done && k >= contact.settings.max_iterations && contact.fall_back(f) {
                 tracing::warn!(t, iterations = k, relative = r.relative(), fallback = ?contact.settings.fallback, "contact did not converge; the step starts again with the fallback scheme");
@@ -497,23 +617,17 @@ impl<'s> Master<'s> {
             if done || k >= contact.settings.max_iterations {
                 let k = k + before_fallback;
                 if !done && (contact.settings.on_divergence == OnDivergence::Error || !r.norm.is_finite()) {
-                    return Err(RunError::NotConverged {
-                        interface: "wheel-rail contact",
-                        t,
-                        iterations: k,
-                        residual: r.norm,
-                        relative: r.relative(),
-                    });
+                    return Err(RunError::NotConverged { interface: "wheel-rail contact", t, iterations: k, residual: r.norm, relative: r.relative() });
                 }
                 if !done {
                     tracing::warn!(t, iterations = k, residual = r.norm, "contact did not converge; going on");
                 }
                 contact.end();
                 stats.contact.record(k, done);
-                f.copy_from_slice(f_tilde);
+                f.copy_from_slice(&sc.f_tilde);
                 return Ok(k);
             }
-            contact.advance(f, f_tilde);
+            contact.advance(f, &sc.f_tilde);
         }
     }
 }

@@ -23,7 +23,7 @@ use tttz_report::{HeatMap, LinePlot, Series, Table, UnstructuredGrid};
 
 use crate::error::RunError;
 use crate::scenario::Scenario;
-use crate::study::JumpRecord;
+use crate::jump_record::JumpRecord;
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
     move |e| RunError::io(path, e)

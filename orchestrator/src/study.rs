@@ -26,6 +26,7 @@ use tttz_protocol::ports::{TRACK_INTERFACE_DISPLACEMENT, WHEEL_POSITION};
 use tttz_protocol::{Records, RestReport, Role, SettleReport, SettleRequest, StudyReply, StudyRequest};
 
 use crate::error::RunError;
+use crate::jump_record::JumpRecord;
 use crate::results::write_atomic;
 use crate::multirate::{Graph, Master, WindowReport};
 use crate::run::{run_passage, PassageHook, RunOptions};
@@ -36,65 +37,6 @@ use vehicle_node::irregularity::Irregularity;
 /// Version of `study-state.json`.
 const STATE_VERSION: u32 = 1;
 const STATE_FILE: &str = "study-state.json";
-
-/// One jump step as `summary.json` lists it (units in the names; README documents each field).
-/// The dynamic quantities are those of the step's passage, which ran on the track as the
-/// previous jump steps left it.
-#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
-#[serde(default)]
-pub struct JumpRecord {
-    pub step: usize,
-    /// ΔN_k and N_p(k), load cycles.
-    pub cycles: u64,
-    pub total_cycles: u64,
-    pub threshold_exceeded: bool,
-    pub max_increment_mm: f64,
-    pub max_settlement_mm: f64,
-    pub max_settlement_x_m: f64,
-    pub settlement_a_mm: f64,
-    pub settlement_b_mm: f64,
-    /// Share of each layer in the settlement at A and B (fractions summing to 1).
-    pub layer_shares_a: BTreeMap<String, f64>,
-    pub layer_shares_b: BTreeMap<String, f64>,
-    pub bending_angle_permille: f64,
-    pub bending_angle_x_m: f64,
-    /// TQI (Eq. 20) of each rail's irregularity (initial plus settlement-induced) after the
-    /// step, over `study.tqi_x`, mm.
-    pub tqi_left_mm: f64,
-    pub tqi_right_mm: f64,
-    /// Support points without contact after the step, the largest gap, mm, and how many of them
-    /// the next passage runs without support (gap above `study.void_closure_gap`); the Newton
-    /// iterations of the static contact.
-    pub voids: usize,
-    pub max_gap_mm: f64,
-    pub open_voids: usize,
-    pub newton_iterations: usize,
-    pub car_body_max_acc_m_s2: Vec<f64>,
-    pub car_body_max_acc_g: Vec<f64>,
-    pub sperling_vertical: Vec<f64>,
-    /// The spatial train's (empty with the vertical one): lateral car-body acceleration and
-    /// Sperling index per car, and over all wheels the largest derailment coefficient Q/P, wheel
-    /// unloading ratio dP/P and wheelset lateral force.
-    pub car_body_max_lateral_acc_g: Vec<f64>,
-    pub sperling_lateral: Vec<f64>,
-    pub max_derailment_coefficient: f64,
-    pub max_unloading_ratio: f64,
-    pub max_wheelset_lateral_force_kn: f64,
-    pub max_wheel_rail_force_kn: f64,
-    pub max_soil_acc_m_s2: f64,
-    pub track_soil_iterations_mean: f64,
-    pub track_soil_iterations_max: usize,
-    pub contact_iterations_mean: f64,
-    pub contact_iterations_max: usize,
-    /// Wall time of the jump step, s, and of each node's calls in its passage, s.
-    pub wall_seconds: f64,
-    pub node_seconds: BTreeMap<String, f64>,
-    /// The passage's wall time by phase, s: `setup` (nodes started, checked and set up),
-    /// `static_start`, `windows`, `settle_and_rest` (the jump step and the track's rest on the
-    /// settled soil) and `records` (collecting and writing them).
-    #[serde(default)]
-    pub phase_seconds: BTreeMap<String, f64>,
-}
 
 /// The study's checkpoint: what the next jump step needs (file names relative to the study
 /// folder) and the records so far.

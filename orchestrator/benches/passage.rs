@@ -34,7 +34,7 @@ fn models() {
     let mut rows = Vec::new();
     for model in ["crh2", "crh2_vertical"] {
         let vehicle_model = format!("model = \"{model}\"");
-        let modelled = text.replacen("model = \"crh2_vertical\"", &vehicle_model, 1);
+        let modelled = text.replacen("model = \"crh2\"\n", &format!("{vehicle_model}\n"), 1);
         assert!(modelled.contains(&vehicle_model), "the default scenario's vehicle model");
         let mut scenario = Scenario::parse(&modelled, PathBuf::from(".")).expect("built-in scenario");
         scenario.duration = duration;

@@ -107,11 +107,16 @@ fn weights(xs: &[f64], first: usize, x: f64) -> Option<(Vec<(usize, f64)>, Vec<(
 }
 
 impl LateralRails {
+    /// DOFs of both rails on `mesh`: lateral deflection, its slope and the twist per rail node.
+    pub fn dofs_of(mesh: &TrackMesh) -> usize {
+        2 * 3 * mesh.rails[0].xs.len()
+    }
+
     pub fn new(s: &SlabTrackSection, mesh: &TrackMesh, dt: f64) -> Result<Self, SolverError> {
         let l = &s.lateral;
         let xs = mesh.rails[0].xs.clone();
         let per_rail = 3 * xs.len();
-        let n = 2 * per_rail;
+        let n = Self::dofs_of(mesh);
         let (mut m, mut c, mut k) = (Triplets::new(n), Triplets::new(n), Triplets::new(n));
         let ei = s.rail.youngs_modulus * l.second_moment;
         let rotary = l.density * l.polar_moment;

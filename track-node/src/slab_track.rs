@@ -131,20 +131,23 @@ pub fn check(setup: &Setup, rails_only: bool) -> Result<CheckReport, SolverError
     let plan = Plan::new(setup, rails_only)?;
     let memory_bytes = plan.memory_bytes(setup);
     let (inputs, outputs) = ports(&plan.assembled.supports, &plan.support, plan.n_wheels, plan.lateral);
+    // The lateral rails too when the vehicle publishes lateral wheel loads (the spatial car).
+    let lateral_dofs = if plan.lateral { LateralRails::dofs_of(&plan.mesh) } else { 0 };
     Ok(CheckReport {
         model: setup.model.clone(),
-        dofs: plan.mesh.dofs,
+        dofs: plan.mesh.dofs + lateral_dofs,
         memory_bytes,
         setup_seconds: None,
         inputs,
         outputs,
-        notes: vec![describe(&plan.mesh, plan.assembled.supports.len())],
+        notes: vec![describe(&plan.mesh, plan.assembled.supports.len(), lateral_dofs)],
         interface_keys: Some(SupportInterface::keys()),
     })
 }
 
-fn describe(mesh: &TrackMesh, supports: usize) -> String {
-    format!("{} DOFs, {} slabs, {} baseplate units, {} fasteners per rail, {} support points", mesh.dofs, mesh.slabs.len(), mesh.baseplates.len(), mesh.fasteners.len(), supports)
+fn describe(mesh: &TrackMesh, supports: usize, lateral_dofs: usize) -> String {
+    let dofs = if lateral_dofs > 0 { format!("{} vertical + {lateral_dofs} lateral and torsional DOFs", mesh.dofs) } else { format!("{} DOFs", mesh.dofs) };
+    format!("{dofs}, {} slabs, {} baseplate units, {} fasteners per rail, {} support points", mesh.slabs.len(), mesh.baseplates.len(), mesh.fasteners.len(), supports)
 }
 
 /// The track's ports: wheels in, rails out (laterally too, with `lateral`); the support points
@@ -267,7 +270,7 @@ impl Solver for SlabTrack {
             inputs,
             outputs,
             initial_output: vec![0.0; outputs_len(nw, ns, self.lateral.is_some())],
-            notes: vec![describe(&self.mesh, ns)],
+            notes: vec![describe(&self.mesh, ns, lateral_dofs)],
         }
     }
 

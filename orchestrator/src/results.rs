@@ -32,10 +32,6 @@ fn csv_err(path: &Path) -> impl Fn(csv::Error) -> RunError + '_ {
     move |source| RunError::Csv { path: path.to_path_buf(), source }
 }
 
-fn table_err(source: tttz_table::TableError) -> RunError {
-    RunError::Table(source)
-}
-
 /// Write `bytes` to `path` through a temporary file next to it and a rename (atomic on one file
 /// system): a reader, or a run killed halfway, sees the old file or the new one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
@@ -70,7 +66,7 @@ impl ResultsWriter {
                 header.extend((0..p.len).map(|i| format!("{}[{i}]", p.name)));
             }
             self.interface_row = vec![0.0; header.len()];
-            self.interface = Some(tttz_table::TableWriter::create(&self.dir.join("interface.parquet"), &header).map_err(table_err)?);
+            self.interface = Some(tttz_table::TableWriter::create(&self.dir.join("interface.parquet"), &header)?);
         }
         if show_progress {
             let bar = indicatif::ProgressBar::new(windows as u64);
@@ -116,14 +112,14 @@ impl ResultsWriter {
         names.extend(records.series.iter().map(|s| format!("{}_{}", s.name, s.unit)));
         let mut columns: Vec<&[f64]> = vec![&records.time];
         columns.extend(records.series.iter().map(|s| s.values.as_slice()));
-        tttz_table::write_columns(&dir.join(format!("{role}.parquet")), &names, &columns).map_err(table_err)
+        tttz_table::write_columns(&dir.join(format!("{role}.parquet")), &names, &columns).map_err(RunError::from)
     }
 
     /// Close the streamed tables (`interface.parquet`'s footer): at the end of every run, also
     /// a failed one.
     pub fn finish_streams(&mut self) -> Result<(), RunError> {
         match self.interface.take() {
-            Some(t) => t.finish().map_err(table_err),
+            Some(t) => t.finish().map_err(RunError::from),
             None => Ok(()),
         }
     }
@@ -166,7 +162,7 @@ impl Observer for ResultsWriter {
             for (o, v) in row[1..].iter_mut().zip(r.soil_interface.iter().chain(r.contact_force)) {
                 *o = *v;
             }
-            w.push_row(row).map_err(table_err)?;
+            w.push_row(row)?;
         }
         self.completed_windows = r.window;
         if let Some(bar) = &self.progress {

@@ -537,6 +537,11 @@ impl Cholesky {
         self.symbolic.len_val()
     }
 
+    /// Entries of the envelope the step solves use, if the factor is solved by its envelope.
+    pub fn envelope_entries(&self) -> Option<usize> {
+        self.envelope.as_ref().map(|e| e.entries())
+    }
+
     /// The factor re-blocked into panels with negligible rows dropped ([`PanelFactor`]); None
     /// for a simplicial factor.
     pub fn panel_factor(&self, tolerance: f64) -> Option<PanelFactor> {

@@ -22,5 +22,39 @@ pub mod subsystem;
 pub mod supervisor;
 pub mod wiring;
 
+/// Print a line on stdout, as `println!` does, but a closed stdout (`orchestrator check | head
+/// -1`) is not an error: a run goes on, its results on disk, instead of panicking with its
+/// nodes still up.
+#[macro_export]
+macro_rules! say {
+    () => {
+        $crate::print_line(format_args!(""))
+    };
+    ($($t:tt)*) => {
+        $crate::print_line(format_args!($($t)*))
+    };
+}
+
+/// [`say!`] without the line's end, as `print!`.
+#[macro_export]
+macro_rules! say_part {
+    ($($t:tt)*) => {
+        $crate::print_part(format_args!($($t)*))
+    };
+}
+
+#[doc(hidden)]
+pub fn print_line(line: std::fmt::Arguments) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout().lock(), "{line}");
+}
+
+#[doc(hidden)]
+pub fn print_part(text: std::fmt::Arguments) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = write!(out, "{text}").and_then(|_| out.flush());
+}
+
 pub use error::RunError;
 pub use scenario::Scenario;

@@ -133,14 +133,14 @@ fn sweep(file: &std::path::Path, out: Option<PathBuf>, jobs: Option<usize>, slur
     match run_sweep(&sweep, &options) {
         Ok(SweepOutcome::Local { dir, report, table }) => {
             let failed = report.finished.iter().filter(|o| o.exit_code != 0).count();
-            println!("sweep: {} points ({} run now, {} finished before), {failed} failed; {}", table.rows.len(), report.finished.len(), report.skipped, dir.display());
-            println!("table: {}, {}; plots: {}", dir.join("table.csv").display(), dir.join("table.json").display(), dir.join("report/index.html").display());
+            orchestrator::say!("sweep: {} points ({} run now, {} finished before), {failed} failed; {}", table.rows.len(), report.finished.len(), report.skipped, dir.display());
+            orchestrator::say!("table: {}, {}; plots: {}", dir.join("table.csv").display(), dir.join("table.json").display(), dir.join("report/index.html").display());
             if failed > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS }
         }
         Ok(SweepOutcome::Slurm { dir, script, tasks, memory_gb }) => {
             match script {
-                Some(s) => println!("slurm: {} ({tasks} tasks of {memory_gb} GB); submit with `sbatch {}`, then `orchestrator sweep-collect {}`", s.display(), s.display(), dir.display()),
-                None => println!("slurm: every point of {} has finished; `orchestrator sweep-collect {}` gathers them", dir.display(), dir.display()),
+                Some(s) => orchestrator::say!("slurm: {} ({tasks} tasks of {memory_gb} GB); submit with `sbatch {}`, then `orchestrator sweep-collect {}`", s.display(), s.display(), dir.display()),
+                None => orchestrator::say!("slurm: every point of {} has finished; `orchestrator sweep-collect {}` gathers them", dir.display(), dir.display()),
             }
             ExitCode::SUCCESS
         }
@@ -156,9 +156,9 @@ fn study(scenario: &Scenario, dir: &std::path::Path, resume: bool) -> ExitCode {
     match orchestrator::study::run_study(scenario, dir, resume, std::io::stderr().is_terminal()) {
         Ok(outcome) => {
             let s = &outcome.summary;
-            println!("results: {}", outcome.dir.display());
+            orchestrator::say!("results: {}", outcome.dir.display());
             if let Some(last) = s.jump_steps.last() {
-                println!(
+                orchestrator::say!(
                     "study {}: {} jump steps, {} load cycles; settlement A {:.3} mm, B {:.3} mm, max {:.3} mm; bending angle {:.3} per mille; {:.0} s",
                     s.status,
                     s.jump_steps.len(),
@@ -170,7 +170,7 @@ fn study(scenario: &Scenario, dir: &std::path::Path, resume: bool) -> ExitCode {
                     s.wall_seconds
                 );
                 let shares: Vec<String> = s.node_shares.iter().map(|(role, f)| format!("{role} {:.0}%", 100.0 * f)).collect();
-                println!("time in each node's calls: {} (of {:.0} s)", shares.join(", "), s.node_seconds.values().sum::<f64>());
+                orchestrator::say!("time in each node's calls: {} (of {:.0} s)", shares.join(", "), s.node_seconds.values().sum::<f64>());
             }
             ExitCode::SUCCESS
         }
@@ -192,7 +192,7 @@ fn main() -> ExitCode {
     match cli.command.unwrap_or(Cmd::Run { file: None, out: None, duration: None, passage: false }) {
         Cmd::Report { dir } => match orchestrator::report::report(&dir) {
             Ok(files) => {
-                println!("report: {} files in {}", files.len(), dir.display());
+                orchestrator::say!("report: {} files in {}", files.len(), dir.display());
                 ExitCode::SUCCESS
             }
             Err(e) => {
@@ -220,7 +220,7 @@ fn main() -> ExitCode {
         }
         Cmd::DefaultScenario { name } => match built_in(name.as_deref().unwrap_or("default")) {
             Some(text) => {
-                print!("{text}");
+                orchestrator::say_part!("{text}");
                 ExitCode::SUCCESS
             }
             None => {
@@ -239,7 +239,7 @@ fn main() -> ExitCode {
             };
             match orchestrator::sweep::run_task(&dir, index) {
                 Ok(o) => {
-                    println!("point {index}: {}{}", o.status, o.error.as_deref().map(|e| format!(": {e}")).unwrap_or_default());
+                    orchestrator::say!("point {index}: {}{}", o.status, o.error.as_deref().map(|e| format!(": {e}")).unwrap_or_default());
                     ExitCode::from(o.exit_code)
                 }
                 Err(e) => {
@@ -250,7 +250,7 @@ fn main() -> ExitCode {
         }
         Cmd::SweepCollect { dir } => match orchestrator::sweep::collect::collect(&dir) {
             Ok(t) => {
-                println!("{}: {} points; table.csv, table.json and report/ written", dir.display(), t.rows.len());
+                orchestrator::say!("{}: {} points; table.csv, table.json and report/ written", dir.display(), t.rows.len());
                 ExitCode::SUCCESS
             }
             Err(e) => {
@@ -260,7 +260,7 @@ fn main() -> ExitCode {
         },
         Cmd::DefaultSweep { name } => match orchestrator::sweep::built_in_sweep(name.as_deref().unwrap_or("table1")) {
             Some(text) => {
-                print!("{text}");
+                orchestrator::say_part!("{text}");
                 ExitCode::SUCCESS
             }
             None => {
@@ -270,13 +270,13 @@ fn main() -> ExitCode {
         },
         Cmd::Sweeps => {
             for (name, _, about) in orchestrator::sweep::BUILT_IN_SWEEPS {
-                println!("{name:<16} {about}");
+                orchestrator::say!("{name:<16} {about}");
             }
             ExitCode::SUCCESS
         }
         Cmd::Scenarios => {
             for (name, _, about) in BUILT_IN {
-                println!("{name:<16} {about}");
+                orchestrator::say!("{name:<16} {about}");
             }
             ExitCode::SUCCESS
         }
@@ -287,8 +287,8 @@ fn main() -> ExitCode {
             };
             match orchestrator::check::check_scenario(&scenario) {
                 Ok(checked) => {
-                    println!("{}: ok", file.display());
-                    print!("{}", checked.summary(&scenario));
+                    orchestrator::say!("{}: ok", file.display());
+                    orchestrator::say_part!("{}", checked.summary(&scenario));
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
@@ -317,18 +317,18 @@ fn main() -> ExitCode {
             match run(&scenario, &options) {
                 Ok(outcome) => {
                     let s = &outcome.summary;
-                    println!("results: {}", outcome.dir.display());
-                    print!("{} soil steps of {} s (N_TM = {}) in {:.2} s", s.windows_completed, s.dt_z_s, s.n_tm, s.wall_seconds);
+                    orchestrator::say!("results: {}", outcome.dir.display());
+                    orchestrator::say_part!("{} soil steps of {} s (N_TM = {}) in {:.2} s", s.windows_completed, s.dt_z_s, s.n_tm, s.wall_seconds);
                     if let Some(ts) = &s.track_soil {
-                        print!("; track-soil {}: {:.2} iterations per instant (max {})", ts.scheme, ts.mean_iterations, ts.max_iterations);
+                        orchestrator::say_part!("; track-soil {}: {:.2} iterations per instant (max {})", ts.scheme, ts.mean_iterations, ts.max_iterations);
                     }
                     if let Some(c) = &s.contact {
-                        print!("; contact {}: {:.2} per step (max {})", c.scheme, c.mean_iterations, c.max_iterations);
+                        orchestrator::say_part!("; contact {}: {:.2} per step (max {})", c.scheme, c.mean_iterations, c.max_iterations);
                     }
-                    println!();
+                    orchestrator::say!();
                     if let Some(v) = &s.verification {
                         for (role, e) in &v.max_relative_error {
-                            println!("  {role} chain vs monolithic Newmark: max relative difference {e:.3e}");
+                            orchestrator::say!("  {role} chain vs monolithic Newmark: max relative difference {e:.3e}");
                         }
                     }
                     ExitCode::SUCCESS

@@ -388,7 +388,7 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
             write_atomic(&dir.join(&ckpt), &checkpoint)?;
             let irr = format!("state/settlement-irregularity-{k:03}.csv");
             write_atomic(&dir.join(&irr), irregularity_csv(&rest).as_bytes())?;
-            println!(
+            crate::say!(
                 "jump step {k}: dN = {}, N_p = {}, max S = {:.3} mm (A {:.3} mm, B {:.3} mm), bending angle {:.3} per mille, TQI {:.3}/{:.3} mm, {} voids ({} open), {:.1} s",
                 record.cycles,
                 record.total_cycles,

@@ -173,6 +173,23 @@ fn issue14_check_prints_the_estimates_of_a_valid_scenario() {
     assert_nothing_left(&f);
 }
 
+/// `check NAME | head -1`: a stdout closed early ends nothing badly (no panic, exit status 0).
+#[test]
+fn check_into_a_closed_pipe_does_not_panic() {
+    let mut child = std::process::Command::new(binary("orchestrator"))
+        .args(["check", "quick"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The reader goes away before `check` has printed anything (it starts every node first).
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
 /// `run NAME` with a name that is neither a file nor a built-in scenario lists the built-ins.
 #[test]
 fn issue14_unknown_scenario_name_lists_the_built_in_ones() {

@@ -188,7 +188,7 @@ impl SlabTrack {
             None
         };
         let resting = RestingTrack::new(&mesh, &a.m, &a.k_members, &a.supports, support.support_stiffness_per_area, section.gravity)?;
-        let newmark = SparseNewmark::new(&a.m, &a.c, &a.k, section.newmark, setup.dt)
+        let newmark = SparseNewmark::with_ordering(&a.m, &a.c, &a.k, section.newmark, setup.dt, Some(mesh.along_track_order()))
             .map_err(|source| SolverError::Numerics { model: "track", source })?;
         let mut monitors = Vec::new();
         for &x in &section.monitors {
@@ -252,6 +252,16 @@ impl SlabTrack {
 
     pub fn resting(&self) -> &RestingTrack {
         &self.resting
+    }
+
+    /// The time integrator (its factor, for the step bench).
+    pub fn newmark(&self) -> &SparseNewmark {
+        &self.newmark
+    }
+
+    /// Vertical DOFs and support points.
+    pub fn size(&self) -> (usize, usize) {
+        (self.mesh.dofs, self.supports.len())
     }
 
     pub fn trial_state(&self) -> &State {

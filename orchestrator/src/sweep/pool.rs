@@ -59,7 +59,7 @@ pub fn run(dir: &Path, state: &SweepState, jobs: usize, progress: bool) -> Resul
     });
     let say = |line: String| match &bar {
         Some(b) => b.println(line),
-        None => println!("{line}"),
+        None => crate::say!("{line}"),
     };
     if report.skipped > 0 {
         say(format!("sweep: {} of {total} points finished before, {} to run", report.skipped, pending.len()));

@@ -1,0 +1,72 @@
+//! Cost of one vehicle-track step of the track node alone, on the default scenario's track
+//! (224 m, 24 wheels of 3 cars at 70 kN, Robin exchange with the soil at rest): the beam
+//! track, plates over the soil model (`plate_region = [-10, 50]`) and plates everywhere, side
+//! by side (issue 17). Per step one trial with a fresh history load and two repeated trials
+//! (the contact and track-soil iterations), then commit. Prints figures; asserts nothing.
+//!
+//! Run: `cargo bench -p track-node --bench track_step` (`TTTZ_BENCH_STEPS`, default 2000).
+
+use std::time::Instant;
+
+use track_node::slab_track::SlabTrack;
+use tttz_node::Solver;
+use tttz_protocol::ports::{WHEEL_POSITION, WHEEL_RAIL_FORCE};
+use tttz_protocol::{PortSpec, Setup};
+
+const DT: f64 = 2.0e-4;
+const SPEED: f64 = 83.333333;
+
+fn main() {
+    let steps: usize = std::env::var("TTTZ_BENCH_STEPS").ok().and_then(|v| v.parse().ok()).unwrap_or(2000);
+    // The wheelsets of 3 CRH2 cars (17.5 m bogie centres, 2.5 m wheelbase, 25 m cars), the
+    // leading one at x = 0.
+    let mut wheelsets = Vec::new();
+    for car in 0..3 {
+        for bogie in [0.0, 17.5] {
+            for axle in [0.0, 2.5] {
+                wheelsets.push(-(car as f64 * 25.0 + 3.75 + bogie + axle - 3.75));
+            }
+        }
+    }
+    let nw = 2 * wheelsets.len();
+    let base = "x_start = -92.0\nlength = 224.0\nmonitors = [14.2, 31.7]\n";
+    let interfaces = "support_stiffness_per_area = 1.0e9\nsupport_damping_per_area = 0.0\n";
+    println!("== track node alone, {steps} steps of {DT} s, {nw} wheels, 3 trials a step");
+    println!("{:<14} {:>8} {:>9} {:>12} {:>12} {:>12} {:>12}", "variant", "DOFs", "supports", "factor nnz", "envelope", "µs / trial", "vs beam");
+    let mut beam = None;
+    for (label, elements) in [("beam", "elements = \"beam\"\n"), ("plate-region", "elements = \"plate\"\nplate_region = [-10.0, 50.0]\n"), ("plate", "elements = \"plate\"\n")] {
+        let setup = Setup {
+            dt: DT,
+            dt_r: DT,
+            n_tm: 6,
+            duration: steps as f64 * DT,
+            model: "slab_track".into(),
+            section: format!("{base}{elements}{}", std::env::var("TTTZ_BENCH_SECTION").unwrap_or_default().replace("\\n", "\n")),
+            interfaces: interfaces.into(),
+            upstream: vec![PortSpec::new(WHEEL_RAIL_FORCE, nw), PortSpec::new(WHEEL_POSITION, nw)],
+        };
+        let mut track = SlabTrack::new(&setup, false).expect("the default track");
+        let (dofs, ns) = track.size();
+        let factor = track.newmark().effective_factor();
+        let (nnz, envelope) = (factor.factor_nonzeros(), factor.envelope_entries());
+        let mut input = vec![0.0; 2 * nw + ns];
+        let mut output = vec![0.0; 2 * nw + 2 * ns];
+        let started = Instant::now();
+        for step in 1..=steps {
+            let t = step as f64 * DT;
+            for (i, &x0) in wheelsets.iter().enumerate() {
+                for side in 0..2 {
+                    input[2 * i + side] = 7.0e4;
+                    input[nw + 2 * i + side] = x0 + SPEED * t;
+                }
+            }
+            for _ in 0..3 {
+                track.trial(t, DT, &input, &mut output).expect("a trial");
+            }
+            track.commit().expect("commit");
+        }
+        let per_trial = started.elapsed().as_secs_f64() / (3 * steps) as f64 * 1e6;
+        let b = *beam.get_or_insert(per_trial);
+        println!("{label:<14} {dofs:>8} {ns:>9} {nnz:>12} {:>12} {per_trial:>12.1} {:>12.3}", envelope.map_or("-".into(), |e| e.to_string()), per_trial / b);
+    }
+}

@@ -3,7 +3,7 @@
 //! straight between them (linear in y). Its four corner deflections are the paper's
 //! `w5 … w8` of Eq. 7 (Fig. 4); each corner also carries the slope `θ = ∂w/∂x` of its beam.
 //!
-//! The paper cites [44] for the element without defining it; this reading (two beams at the
+//! The paper cites \[44\] for the element without defining it; this reading (two beams at the
 //! edges of a 4-node rectangle) is the one its Eq. 7 and Fig. 4 describe, and it is what is
 //! built here (README, "The plate track"). It carries vertical bending and torsion, not
 //! bending across the track.

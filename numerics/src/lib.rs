@@ -1,12 +1,8 @@
 pub mod beam;
 pub mod double_beam;
-pub mod envelope;
 pub mod gauss;
 pub mod hex8;
 pub mod memory;
 pub mod mindlin_plate;
 pub mod newmark;
-pub mod ordering;
-pub mod panel_factor;
 pub mod sparse;
-pub mod spring_removal;

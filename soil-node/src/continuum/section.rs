@@ -89,7 +89,7 @@ pub struct ContinuumSection {
     /// The ground under support points beyond the mesh's ends (the track is usually longer
     /// than the soil model, so that the train starts and ends on it).
     pub outside: OutsideGround,
-    /// Condense the soil onto the support points once per study (see [`condensation`]): a
+    /// Condense the soil onto the support points once per study (see [`super::condensation`]): a
     /// coupling iteration then costs a dense product, not a solve. Needs `8 n m` bytes (n DOFs,
     /// m support points).
     pub interface_condensation: bool,
@@ -104,7 +104,7 @@ pub struct ContinuumSection {
     pub step_precision: Precision,
     /// With single-precision steps, drop the rows of the step factor's 8-column panels whose
     /// entries are all below this fraction of the row's diagonal entry of `L`
-    /// ([`tttz_numerics::panel_factor`]); 0 keeps the whole factor. The step matrix is
+    /// ([`tttz_numerics::sparse::panel_factor`]); 0 keeps the whole factor. The step matrix is
     /// dominated by its mass term, so its factor decays fast with the distance between DOFs:
     /// on the default mesh 1e-8 keeps 26% of the factor's entries and the step's solve takes
     /// 8 ms instead of 28 ms, with the error of the f32 solve unchanged (1.5e-7 of the
@@ -113,11 +113,11 @@ pub struct ContinuumSection {
     pub factor_drop_tolerance: f64,
     /// Compute each step on a worker thread while the partners iterate on the window, from
     /// predicted support forces, and correct it by linearity at the commit (see
-    /// [`speculation`]; needs `interface_condensation`). The results are the same to round-off;
+    /// [`super::speculation`]; needs `interface_condensation`). The results are the same to round-off;
     /// `false` steps on the main thread after the window has converged.
     pub speculative_steps: bool,
     /// A folder where the setup (factors, condensation) is kept for the next run of the same
-    /// soil with the same support points ([`setup_cache`]; a study sets it). None: computed
+    /// soil with the same support points ([`super::setup_cache`]; a study sets it). None: computed
     /// every run.
     pub setup_cache: Option<std::path::PathBuf>,
 }

@@ -2,7 +2,7 @@
 //! static stiffness and the interface condensation. They depend only on the soil section, the
 //! interface springs, the soil step and the track's support points and areas. They are those of
 //! the base system, whose voids are supported ([`super::base_areas`]; the voids are a low-rank
-//! correction, [`tttz_numerics::spring_removal`]), so a study computes them once instead of
+//! correction, [`tttz_numerics::sparse::spring_removal`]), so a study computes them once instead of
 //! once per passage or per set of voids (about 10 s each on the default mesh). `[soil] setup_cache` names the folder; the study sets it to
 //! `state/soil-setup` in its output folder and removes it when it completes. One file is kept,
 //! the last setup's: about 0.5 GB for the default mesh.

@@ -12,7 +12,7 @@
 
 use faer::linalg::solvers::Solve;
 
-use crate::sparse::SparseError;
+use super::error::SparseError;
 
 /// The correction that turns solves with `A_b` into solves with `A_b - U D Uᵀ`.
 pub struct SpringRemoval {

@@ -5,7 +5,7 @@
 //! coordinate bisection with vertex separators taken from the matrix graph) splits along the
 //! longest extent first, so the dense fronts are cross-sections only at the top levels.
 
-use crate::sparse::Csc;
+use super::csc::Csc;
 
 /// Leaves smaller than this are ordered as they come.
 const LEAF: usize = 48;
@@ -93,7 +93,7 @@ enum Task {
 /// A reverse Cuthill-McKee ordering of the symmetric matrix `a` (`order[new] = old`): a
 /// breadth-first search from a pseudo-peripheral unknown (George and Liu 1981, section 4.3),
 /// neighbours by increasing degree, reversed. It keeps a banded matrix's factor inside a
-/// narrow envelope, which [`crate::envelope`] solves with contiguous loops.
+/// narrow envelope, which [`super::envelope`] solves with contiguous loops.
 pub fn reverse_cuthill_mckee(a: &Csc) -> Vec<usize> {
     let n = a.nrows();
     let sym = a.symbolic();

@@ -1,209 +1,13 @@
-//! Sparse linear systems for the FE nodes: triplet assembly and a Newmark integrator whose
-//! effective stiffness is factorised once per study (faer sparse Cholesky, symbolic analysis
-//! and numeric factorisation separated; the time loop allocates nothing).
+//! `M a + C v + K u = f` with sparse matrices and a fixed step: Newmark's method with the
+//! effective stiffness factorised once per study, the history and increment loads in one pass
+//! over the matrices, single-precision steps, and springs removed from the factors by a
+//! low-rank correction ([`super::spring_removal`]).
 
-use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering};
-use faer::sparse::linalg::matmul::sparse_dense_matmul;
-use faer::sparse::{SparseColMat, Triplet};
-use faer::{Accum, ColMut, ColRef, Conj, Par, Side};
-
+use super::cholesky::{Cholesky, FactorValues};
+use super::csc::{linear_combination, mul_symmetric, Csc, Symmetric32, Triplets};
+use super::error::SparseError;
+use super::spring_removal::SpringRemoval;
 use crate::newmark::{NewmarkCoefficients, NewmarkParameters};
-use crate::envelope::EnvelopeFactor;
-use crate::ordering::reverse_cuthill_mckee;
-use crate::panel_factor::{PanelFactor, Supernode};
-use crate::spring_removal::SpringRemoval;
-
-/// A simplicial factor is solved by its envelope when that holds at most this many times its
-/// entries (zeros within the band cost less than index loads).
-const ENVELOPE_LIMIT: usize = 3;
-
-pub type Csc = SparseColMat<usize, f64>;
-
-#[derive(Debug, thiserror::Error)]
-pub enum SparseError {
-    #[error("matrix assembly failed: {0}")]
-    Assembly(String),
-    #[error("the {what} matrix is not positive definite (pivot {index}): check supports and parameters")]
-    NotPositiveDefinite { what: &'static str, index: usize },
-    #[error("sparse factorisation failed: {0}")]
-    Factorisation(String),
-    #[error("the {what} factor needs {:.1} GB, {:.1} GB of memory are available: use a coarser mesh", *needed as f64 / 1e9, *available as f64 / 1e9)]
-    TooLarge { what: &'static str, needed: usize, available: usize },
-    #[error("the system is factorised for dt = {factorised} s, asked to step {asked} s")]
-    StepMismatch { factorised: f64, asked: f64 },
-}
-
-/// Entries of a sparse matrix in assembly; duplicates are summed.
-#[derive(Debug, Clone, Default)]
-pub struct Triplets {
-    pub n: usize,
-    entries: Vec<Triplet<usize, usize, f64>>,
-}
-
-impl Triplets {
-    pub fn new(n: usize) -> Self {
-        Triplets { n, entries: Vec::new() }
-    }
-
-    pub fn add(&mut self, i: usize, j: usize, v: f64) {
-        if v != 0.0 {
-            self.entries.push(Triplet::new(i, j, v));
-        }
-    }
-
-    /// Add a dense element matrix at the global DOFs `dofs`.
-    pub fn add_element<const N: usize>(&mut self, dofs: &[usize; N], ke: &[[f64; N]; N], scale: f64) {
-        for (a, &i) in dofs.iter().enumerate() {
-            for (b, &j) in dofs.iter().enumerate() {
-                self.add(i, j, scale * ke[a][b]);
-            }
-        }
-    }
-
-    /// A spring of stiffness `k` between DOF `i` and DOF `j` (or the ground if `j` is None).
-    pub fn add_spring(&mut self, i: usize, j: Option<usize>, k: f64) {
-        self.add(i, i, k);
-        if let Some(j) = j {
-            self.add(j, j, k);
-            self.add(i, j, -k);
-            self.add(j, i, -k);
-        }
-    }
-
-    /// Sum the duplicates in place (one entry per position): an assembly that adds many small
-    /// contributions to the same entries (the track's distributed springs) keeps its memory
-    /// to the matrix's pattern.
-    pub fn compress(&mut self) -> Result<(), SparseError> {
-        let csc = self.build()?;
-        let sym = csc.symbolic();
-        let mut entries = Vec::with_capacity(csc.val().len());
-        for j in 0..self.n {
-            for p in sym.col_ptr()[j]..sym.col_ptr()[j + 1] {
-                entries.push(Triplet::new(sym.row_idx()[p], j, csc.val()[p]));
-            }
-        }
-        self.entries = entries;
-        Ok(())
-    }
-
-    pub fn extend_scaled(&mut self, other: &Triplets, scale: f64) {
-        self.entries.extend(other.entries.iter().map(|t| Triplet::new(t.row, t.col, t.val * scale)));
-    }
-
-    /// The assembled matrix: a counting sort by column, then each column sorted by row with
-    /// duplicates summed (O(nnz); faer's generic triplet constructor sorts all entries, which
-    /// took seconds for the 14 million entries of the soil's effective stiffness).
-    pub fn build(&self) -> Result<Csc, SparseError> {
-        let n = self.n;
-        let mut count = vec![0usize; n + 1];
-        for t in &self.entries {
-            if t.row >= n || t.col >= n {
-                return Err(SparseError::Assembly(format!("entry ({}, {}) outside {n} x {n}", t.row, t.col)));
-            }
-            count[t.col + 1] += 1;
-        }
-        for j in 0..n {
-            count[j + 1] += count[j];
-        }
-        let mut next = count.clone();
-        let mut bucket: Vec<(usize, f64)> = vec![(0, 0.0); self.entries.len()];
-        for t in &self.entries {
-            bucket[next[t.col]] = (t.row, t.val);
-            next[t.col] += 1;
-        }
-        let mut csc = CscBuilder::with_capacity(n, self.entries.len());
-        for j in 0..n {
-            csc.push_column(&mut bucket[count[j]..count[j + 1]]);
-        }
-        Ok(csc.finish())
-    }
-}
-
-/// A square CSC matrix built column by column from unsorted `(row, value)` entries,
-/// duplicates summed.
-struct CscBuilder {
-    n: usize,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
-    values: Vec<f64>,
-}
-
-impl CscBuilder {
-    fn with_capacity(n: usize, nnz: usize) -> Self {
-        let mut col_ptr = Vec::with_capacity(n + 1);
-        col_ptr.push(0);
-        CscBuilder { n, col_ptr, row_idx: Vec::with_capacity(nnz), values: Vec::with_capacity(nnz) }
-    }
-
-    fn push_column(&mut self, column: &mut [(usize, f64)]) {
-        column.sort_unstable_by_key(|e| e.0);
-        let start = self.row_idx.len();
-        for &(row, val) in column.iter() {
-            if self.row_idx.len() > start && *self.row_idx.last().expect("non-empty") == row {
-                *self.values.last_mut().expect("non-empty") += val;
-            } else {
-                self.row_idx.push(row);
-                self.values.push(val);
-            }
-        }
-        self.col_ptr.push(self.row_idx.len());
-    }
-
-    fn finish(self) -> Csc {
-        let symbolic = faer::sparse::SymbolicSparseColMat::new_checked(self.n, self.n, self.col_ptr, None, self.row_idx);
-        SparseColMat::new(symbolic, self.values)
-    }
-}
-
-/// `Σ s_i A_i` of square matrices of one size, column by column (a merge of the sorted
-/// columns: O(nnz), where assembling the sum from triplets sorts them).
-pub fn linear_combination(terms: &[(&Csc, f64)]) -> Csc {
-    let n = terms[0].0.ncols();
-    let mut csc = CscBuilder::with_capacity(n, terms.iter().map(|(a, _)| a.val().len()).max().unwrap_or(0));
-    let mut column: Vec<(usize, f64)> = Vec::new();
-    for j in 0..n {
-        column.clear();
-        for (a, scale) in terms {
-            let sym = a.symbolic();
-            let (start, end) = (sym.col_ptr()[j], sym.col_ptr()[j + 1]);
-            column.extend(sym.row_idx()[start..end].iter().zip(&a.val()[start..end]).map(|(&i, &v)| (i, scale * v)));
-        }
-        csc.push_column(&mut column);
-    }
-    csc.finish()
-}
-
-/// `y = A x` (overwrite) or `y += A x`.
-pub fn mul(a: &Csc, x: &[f64], y: &mut [f64], accumulate: bool) {
-    let accum = if accumulate { Accum::Add } else { Accum::Replace };
-    sparse_dense_matmul(
-        ColMut::from_slice_mut(y).as_mat_mut(),
-        accum,
-        a.as_ref(),
-        ColRef::from_slice(x).as_mat(),
-        1.0,
-        Par::Seq,
-    );
-}
-
-/// `y = A x` (overwrite) or `y += A x` for a symmetric `A` stored in full: each entry of `y`
-/// is the dot product of a column with `x` (`A = Aᵀ`), a gather, which runs about three times
-/// as fast as [`mul`]'s scatter over the columns (7.7 -> 2.5 ms on a 2.2-million-entry
-/// stencil matrix, measured).
-pub fn mul_symmetric(a: &Csc, x: &[f64], y: &mut [f64], accumulate: bool) {
-    let sym = a.symbolic();
-    let (col_ptr, row_idx) = (sym.col_ptr(), sym.row_idx());
-    let values = a.val();
-    for (j, yj) in y.iter_mut().enumerate() {
-        let (start, end) = (col_ptr[j], col_ptr[j + 1]);
-        let mut acc = 0.0;
-        for (&i, &v) in row_idx[start..end].iter().zip(&values[start..end]) {
-            acc += v * x[i];
-        }
-        *yj = if accumulate { *yj + acc } else { acc };
-    }
-}
 
 /// Precision of a Newmark step's solve (`step_precision` in the soil's and track's sections):
 /// `single` solves for the state's increment on the f64 factor rounded to f32
@@ -215,365 +19,12 @@ pub enum Precision {
     Double,
 }
 
-/// A sparse SPD matrix factorised once; solves in place without allocating.
-pub struct Cholesky {
-    symbolic: SymbolicCholesky<usize>,
-    values: Vec<f64>,
-    mem: MemBuffer,
-    /// The factor rounded to f32, with a right-hand side and scratch of that type, when solves
-    /// run in single precision (see [`Cholesky::set_single_precision`]).
-    single: Option<SinglePrecision>,
-    /// The pattern of a simplicial factor (small, banded matrices such as the track's), solved
-    /// by the plain substitutions below.
-    simplicial: Option<SimplicialPattern>,
-    /// A simplicial factor by its column envelopes, when that is not much larger (f64 solves).
-    envelope: Option<EnvelopeFactor>,
-    /// The factor with its negligible rows dropped, when step solves use it
-    /// ([`Cholesky::set_dropped_panels`]).
-    panels: Option<PanelFactor>,
-}
-
-/// A simplicial factor `L` in CSC form, the diagonal first in each column, and the
-/// fill-reducing permutation.
-struct SimplicialPattern {
-    col_ptr: Vec<usize>,
-    /// u32: the substitutions are bound by memory traffic, and the track's factor has to share
-    /// the cache with the soil's streaming solve.
-    row_idx: Vec<u32>,
-    perm: Option<(Vec<usize>, Vec<usize>)>,
-    x: Vec<f64>,
-}
-
-impl SimplicialPattern {
-    /// `b = (L Lᵀ)⁻¹ b` with `b` in the original order. faer's generic simplicial solve takes
-    /// 0.46 ms on the default track's 96,000-entry factor; these two loops take half of it,
-    /// 0.23 ms (measured; equality: `simplicial_substitutions_equal_faers_solve`). `l` in f64, or rounded to
-    /// f32 (half the memory traffic; the arithmetic stays f64).
-    fn solve<T: Copy + Into<f64>>(&mut self, l: &[T], b: &mut [f64]) {
-        let n = b.len();
-        let x = &mut self.x;
-        match &self.perm {
-            Some((fwd, _)) => x.iter_mut().zip(fwd).for_each(|(xi, &f)| *xi = b[f]),
-            None => x.copy_from_slice(b),
-        }
-        let (cp, ri) = (&self.col_ptr, &self.row_idx);
-        for j in 0..n {
-            let (start, end) = (cp[j], cp[j + 1]);
-            let xj = x[j] / l[start].into();
-            x[j] = xj;
-            for (&i, &v) in ri[start + 1..end].iter().zip(&l[start + 1..end]) {
-                x[i as usize] -= v.into() * xj;
-            }
-        }
-        for j in (0..n).rev() {
-            let (start, end) = (cp[j], cp[j + 1]);
-            // Four partial sums: a single one is bound by the latency of the additions.
-            let (rows, vals) = (&ri[start + 1..end], &l[start + 1..end]);
-            let mut acc = [0.0; 4];
-            let mut chunks = rows.chunks_exact(4).zip(vals.chunks_exact(4));
-            for (r, v) in &mut chunks {
-                for q in 0..4 {
-                    acc[q] += v[q].into() * x[r[q] as usize];
-                }
-            }
-            let tail = rows.len() / 4 * 4;
-            let mut s = x[j] - (acc[0] + acc[1]) - (acc[2] + acc[3]);
-            for (&i, &v) in rows[tail..].iter().zip(&vals[tail..]) {
-                s -= v.into() * x[i as usize];
-            }
-            x[j] = s / l[start].into();
-        }
-        match &self.perm {
-            Some((_, inv)) => b.iter_mut().zip(inv).for_each(|(bi, &k)| *bi = x[k]),
-            None => b.copy_from_slice(x),
-        }
-    }
-}
-
 /// What a [`SparseNewmark`]'s setup can keep for a later setup of the same system: the
 /// factors' values and orderings (effective stiffness; static stiffness if factorised).
 pub struct KeptFactors {
     pub k_eff: FactorValues,
     pub k_eff_order: Option<Vec<usize>>,
     pub k_static: Option<(FactorValues, Option<Vec<usize>>)>,
-}
-
-/// A factor's numeric values, kept between runs of the same matrix (a study's passages).
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub enum FactorValues {
-    Double(Vec<f64>),
-    Single(Vec<f32>),
-}
-
-impl FactorValues {
-    pub fn len(&self) -> usize {
-        match self {
-            FactorValues::Double(v) => v.len(),
-            FactorValues::Single(v) => v.len(),
-        }
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-}
-
-struct SinglePrecision {
-    values: Vec<f32>,
-    b: Vec<f32>,
-    mem: MemBuffer,
-}
-
-impl Cholesky {
-    pub fn new(a: &Csc, what: &'static str) -> Result<Self, SparseError> {
-        Self::with_ordering(a, what, None)
-    }
-
-    /// Factorise with a given fill-reducing ordering (`order[new] = old`), or approximate
-    /// minimum degree.
-    pub fn with_ordering(a: &Csc, what: &'static str, order: Option<&[usize]>) -> Result<Self, SparseError> {
-        Self::build(a, what, order, None)
-    }
-
-    /// The factor of `a` from values kept from an earlier factorisation of the same matrix
-    /// with the same ordering ([`Cholesky::values`]): only the symbolic analysis runs.
-    pub fn from_values(a: &Csc, what: &'static str, order: Option<&[usize]>, values: FactorValues) -> Result<Self, SparseError> {
-        Self::build(a, what, order, Some(values))
-    }
-
-    /// The numeric factor: in f32 when the solves run in single precision (all they need),
-    /// else in f64.
-    pub fn values(&self) -> FactorValues {
-        match &self.single {
-            Some(s) => FactorValues::Single(s.values.clone()),
-            None => FactorValues::Double(self.values.clone()),
-        }
-    }
-
-    /// The fill-reducing ordering the factor used (`order[new] = old`), to pass back with kept
-    /// values (skips the minimum-degree analysis).
-    pub fn ordering(&self) -> Option<Vec<usize>> {
-        self.symbolic.perm().map(|p| p.arrays().0.to_vec())
-    }
-
-    fn build(a: &Csc, what: &'static str, order: Option<&[usize]>, kept: Option<FactorValues>) -> Result<Self, SparseError> {
-        // Factorisation runs once, in a node's setup while its partners wait: all cores. The
-        // per-step solves stay sequential (the nodes share the machine).
-        let par = Par::rayon(0);
-        let inverse: Vec<usize>;
-        let ordering = match order {
-            Some(fwd) => {
-                let mut inv = vec![0; fwd.len()];
-                for (new, &old) in fwd.iter().enumerate() {
-                    inv[old] = new;
-                }
-                inverse = inv;
-                SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(fwd, &inverse, fwd.len()))
-            }
-            None => SymmetricOrdering::Amd,
-        };
-        let mut symbolic = factorize_symbolic_cholesky(a.symbolic(), Side::Lower, ordering, Default::default())
-            .map_err(|e| SparseError::Factorisation(format!("{e:?}")))?;
-        if order.is_none() && matches!(symbolic.raw(), SymbolicCholeskyRaw::Simplicial(_)) {
-            // A small factor: a banded order whose envelope is not much larger than the
-            // minimum-degree factor solves faster ([`EnvelopeFactor`]).
-            let rcm = reverse_cuthill_mckee(a);
-            let mut inv = vec![0; rcm.len()];
-            for (new, &old) in rcm.iter().enumerate() {
-                inv[old] = new;
-            }
-            let banded = factorize_symbolic_cholesky(a.symbolic(), Side::Lower, SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&rcm, &inv, rcm.len())), Default::default());
-            if let Ok(banded) = banded {
-                if let SymbolicCholeskyRaw::Simplicial(f) = banded.raw() {
-                    if EnvelopeFactor::size(f.col_ptr(), f.row_idx()) <= ENVELOPE_LIMIT * symbolic.len_val() {
-                        symbolic = banded;
-                    }
-                }
-            }
-        }
-        let bytes = 8 * symbolic.len_val();
-        if let Some(available) = crate::memory::available().map(|a| a as usize) {
-            // Refuse rather than be killed by the kernel halfway through a study.
-            if bytes > available * 9 / 10 {
-                return Err(SparseError::TooLarge { what, needed: bytes, available });
-            }
-        }
-        let mut mem = MemBuffer::new(
-            symbolic
-                .factorize_numeric_llt_scratch::<f64>(par, Default::default())
-                .or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq)),
-        );
-        let (values, single) = match kept {
-            Some(kept) => {
-                if kept.len() != symbolic.len_val() {
-                    return Err(SparseError::Factorisation(format!("the kept {what} factor has {} values, the matrix's needs {}", kept.len(), symbolic.len_val())));
-                }
-                match kept {
-                    FactorValues::Double(v) => (v, None),
-                    FactorValues::Single(v) => (Vec::new(), Some(v)),
-                }
-            }
-            None => {
-                let mut values = vec![0.0; symbolic.len_val()];
-                symbolic
-                    .factorize_numeric_llt(&mut values, a.as_ref(), Side::Lower, Default::default(), par, MemStack::new(&mut mem), Default::default())
-                    .map_err(|e| match e {
-                        faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => {
-                            SparseError::NotPositiveDefinite { what, index }
-                        }
-                    })?;
-                (values, None)
-            }
-        };
-        let simplicial = match symbolic.raw() {
-            faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Simplicial(f) if f.nrows() > u32::MAX as usize => None,
-            faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Simplicial(f) => Some(SimplicialPattern {
-                col_ptr: f.col_ptr().to_vec(),
-                row_idx: f.row_idx().iter().map(|&i| i as u32).collect(),
-                perm: symbolic.perm().map(|p| (p.arrays().0.to_vec(), p.arrays().1.to_vec())),
-                x: vec![0.0; f.nrows()],
-            }),
-            faer::sparse::linalg::cholesky::SymbolicCholeskyRaw::Supernodal(_) => None,
-        };
-        let envelope = match symbolic.raw() {
-            SymbolicCholeskyRaw::Simplicial(f) if !values.is_empty() && EnvelopeFactor::size(f.col_ptr(), f.row_idx()) <= ENVELOPE_LIMIT * symbolic.len_val() => {
-                Some(EnvelopeFactor::new(symbolic.perm().map(|p| (p.arrays().0.to_vec(), p.arrays().1.to_vec())), f.col_ptr(), f.row_idx(), &values))
-            }
-            _ => None,
-        };
-        let mut factor = Cholesky { symbolic, values, mem, single: None, simplicial, envelope, panels: None };
-        if let Some(single) = single {
-            factor.single = Some(factor.single_precision(single));
-        }
-        Ok(factor)
-    }
-
-    fn single_precision(&self, values: Vec<f32>) -> SinglePrecision {
-        SinglePrecision { values, b: vec![0.0; self.symbolic.nrows()], mem: MemBuffer::new(self.symbolic.solve_in_place_scratch::<f32>(1, Par::Seq)) }
-    }
-
-    /// Solve with the factor rounded to f32 (factorised in f64 all the same). A large factor's
-    /// solve is bound by memory bandwidth, so this halves its cost; the solution carries a
-    /// relative error of about cond(A) x 6e-8 (the soil's effective stiffness: measured in
-    /// `soil-node`'s tests). Setup-time block solves stay in f64.
-    pub fn set_single_precision(&mut self, on: bool) {
-        if self.values.is_empty() {
-            // Only the f32 factor was kept: it stays.
-            return;
-        }
-        self.single = on.then(|| self.single_precision(self.values.iter().map(|&v| v as f32).collect()));
-    }
-
-    /// Solve with [`PanelFactor`]: the f32 factor without the rows of its panels whose entries
-    /// are all below `tolerance` times the row's diagonal entry (None, or a simplicial
-    /// factor: the whole factor). For matrices whose inverse decays fast with the distance
-    /// between DOFs (a mass-dominated Newmark step); block solves stay exact.
-    pub fn set_dropped_panels(&mut self, tolerance: Option<f64>) {
-        self.panels = tolerance.and_then(|t| self.panel_factor(t));
-    }
-
-    /// Entries of the dropped-panel factor, if step solves use one.
-    pub fn dropped_panel_entries(&self) -> Option<usize> {
-        self.panels.as_ref().map(|p| p.entries())
-    }
-
-    /// Whether `solve_in_place` rounds to f32 (the rounded or the dropped-panel factor).
-    fn single_precision_solves(&self) -> bool {
-        self.single.is_some() || self.panels.is_some()
-    }
-
-    /// Overwrite `b` with `A⁻¹ b`.
-    pub fn solve_in_place(&mut self, b: &mut [f64]) {
-        if let Some(panels) = &mut self.panels {
-            panels.solve_in_place(b);
-            return;
-        }
-        if let (Some(single), Some(pattern)) = (&self.single, &mut self.simplicial) {
-            pattern.solve(&single.values, b);
-            return;
-        }
-        if let Some(single) = &mut self.single {
-            for (o, &x) in single.b.iter_mut().zip(b.iter()) {
-                *o = x as f32;
-            }
-            let llt = LltRef::<usize, f32>::new(&self.symbolic, &single.values);
-            llt.solve_in_place_with_conj(Conj::No, ColMut::from_slice_mut(&mut single.b).as_mat_mut(), Par::Seq, MemStack::new(&mut single.mem));
-            for (o, &x) in b.iter_mut().zip(single.b.iter()) {
-                *o = x as f64;
-            }
-            return;
-        }
-        if let Some(envelope) = &mut self.envelope {
-            envelope.solve_in_place(b);
-            return;
-        }
-        if let Some(pattern) = &mut self.simplicial {
-            pattern.solve(&self.values, b);
-            return;
-        }
-        self.solve_with_faer(b);
-    }
-
-    fn solve_with_faer(&mut self, b: &mut [f64]) {
-        let llt = LltRef::<usize, f64>::new(&self.symbolic, &self.values);
-        llt.solve_in_place_with_conj(Conj::No, ColMut::from_slice_mut(b).as_mat_mut(), Par::Seq, MemStack::new(&mut self.mem));
-    }
-
-    /// Overwrite the `n x cols` column-major block `b` with `A⁻¹ b` (all cores: this is setup
-    /// work).
-    pub fn solve_columns_in_place(&mut self, b: &mut [f64], cols: usize) {
-        let n = self.symbolic.nrows();
-        assert!(!self.values.is_empty(), "block solves need the f64 factor");
-        assert_eq!(b.len(), n * cols, "an n x cols block");
-        let par = Par::rayon(0);
-        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(cols, par));
-        let llt = LltRef::<usize, f64>::new(&self.symbolic, &self.values);
-        let block = faer::MatMut::from_column_major_slice_mut(b, n, cols);
-        llt.solve_in_place_with_conj(Conj::No, block, par, MemStack::new(&mut mem));
-    }
-
-    /// Nonzeros of the factor (memory: 8 bytes each, plus 4 in single precision).
-    pub fn factor_nonzeros(&self) -> usize {
-        self.symbolic.len_val()
-    }
-
-    /// Entries of the envelope the step solves use, if the factor is solved by its envelope.
-    pub fn envelope_entries(&self) -> Option<usize> {
-        self.envelope.as_ref().map(|e| e.entries())
-    }
-
-    /// The factor re-blocked into panels with negligible rows dropped ([`PanelFactor`]); None
-    /// for a simplicial factor.
-    pub fn panel_factor(&self, tolerance: f64) -> Option<PanelFactor> {
-        let SymbolicCholeskyRaw::Supernodal(sym) = self.symbolic.raw() else { return None };
-        let perm = self.symbolic.perm().map(|p| {
-            let (fwd, inv) = p.arrays();
-            (fwd.to_vec(), inv.to_vec())
-        });
-        let n = self.symbolic.nrows();
-        let (begin, end, ptr_row, ptr_val, row_idx) = (sym.supernode_begin(), sym.supernode_end(), sym.col_ptr_for_row_idx(), sym.col_ptr_for_val(), sym.row_idx());
-        let nodes = |s: usize| (begin[s], end[s] - begin[s], &row_idx[ptr_row[s]..ptr_row[s + 1]], ptr_val[s]..ptr_val[s + 1]);
-        Some(match &self.single {
-            Some(single) => PanelFactor::new(
-                n,
-                perm,
-                (0..sym.n_supernodes()).map(|s| {
-                    let (start, ncols, pattern, v) = nodes(s);
-                    Supernode { start, ncols, pattern, values: &single.values[v] }
-                }),
-                tolerance,
-            ),
-            None => PanelFactor::new(
-                n,
-                perm,
-                (0..sym.n_supernodes()).map(|s| {
-                    let (start, ncols, pattern, v) = nodes(s);
-                    Supernode { start, ncols, pattern, values: &self.values[v] }
-                }),
-                tolerance,
-            ),
-        })
-    }
 }
 
 /// Displacement, velocity, acceleration of a sparse system.
@@ -587,33 +38,6 @@ pub struct State {
 impl State {
     pub fn zeros(n: usize) -> Self {
         State { u: vec![0.0; n], v: vec![0.0; n], a: vec![0.0; n] }
-    }
-}
-
-/// A symmetric sparse matrix with u32 row indices, for products bound by memory traffic
-/// (12 instead of 16 bytes an entry).
-pub struct Symmetric32 {
-    col_ptr: Vec<usize>,
-    row_idx: Vec<u32>,
-    values: Vec<f64>,
-}
-
-impl Symmetric32 {
-    pub fn new(a: &Csc) -> Self {
-        let sym = a.symbolic();
-        Symmetric32 { col_ptr: sym.col_ptr().to_vec(), row_idx: sym.row_idx().iter().map(|&i| i as u32).collect(), values: a.val().to_vec() }
-    }
-
-    /// `out += A x` (column dot products, `A = Aᵀ`).
-    pub fn add_product(&self, x: &[f64], out: &mut [f64]) {
-        for (j, o) in out.iter_mut().enumerate() {
-            let (start, end) = (self.col_ptr[j], self.col_ptr[j + 1]);
-            let mut acc = 0.0;
-            for (&i, &v) in self.row_idx[start..end].iter().zip(&self.values[start..end]) {
-                acc += v * x[i as usize];
-            }
-            *o += acc;
-        }
     }
 }
 
@@ -748,13 +172,13 @@ impl SparseNewmark {
     }
 
     /// With a fill-reducing ordering for both factors (`order[new] = old`; see
-    /// [`crate::ordering`]), or approximate minimum degree.
+    /// [`super::ordering`]), or approximate minimum degree.
     pub fn with_ordering(m: &Triplets, c: &Triplets, k: &Triplets, parameters: NewmarkParameters, dt: f64, ordering: Option<Vec<usize>>) -> Result<Self, SparseError> {
         Self::with_kept_factors(m, c, k, parameters, dt, ordering, None)
     }
 
     /// [`SparseNewmark::with_ordering`] with the factors' values kept from an earlier setup of
-    /// the same system ([`SparseNewmark::factor_values`]): the effective stiffness, and the
+    /// the same system ([`SparseNewmark::kept_factors`]): the effective stiffness, and the
     /// static stiffness if it was factorised.
     pub fn with_kept_factors(
         m: &Triplets,
@@ -772,7 +196,7 @@ impl SparseNewmark {
     /// of the base system `M, C + Σ c w wᵀ, K + Σ k w wᵀ` with the `removed` springs (kept
     /// values are the base's): a study whose track loses support here and there keeps one
     /// factorisation. Solves correct for the springs' removal by the Woodbury identity
-    /// ([`crate::spring_removal`]); everything else (history and increment loads) uses the
+    /// ([`super::spring_removal`]); everything else (history and increment loads) uses the
     /// system's own matrices.
     #[allow(clippy::too_many_arguments)]
     pub fn with_removed_springs(
@@ -847,7 +271,7 @@ impl SparseNewmark {
         }
         let cols = r.springs.len();
         let mut y = r.dense_columns(n);
-        if self.k_eff.values.is_empty() {
+        if !self.k_eff.has_double_values() {
             for col in y.chunks_exact_mut(n) {
                 self.k_eff.solve_in_place(col);
             }
@@ -914,7 +338,7 @@ impl SparseNewmark {
     /// `L`; 0 keeps the whole factor. Only with single-precision steps (the dropped factor is
     /// f32); returns the entries kept, if any were dropped.
     pub fn set_step_factor_drop_tolerance(&mut self, tolerance: f64) -> Option<usize> {
-        let on = tolerance > 0.0 && self.k_eff.single.is_some();
+        let on = tolerance > 0.0 && self.k_eff.is_single();
         self.k_eff.set_dropped_panels(on.then_some(tolerance));
         self.k_eff.dropped_panel_entries()
     }
@@ -1202,129 +626,9 @@ impl SparseNewmark {
 mod tests {
     use super::*;
     use crate::newmark::{DenseNewmark, NewmarkState};
+    use crate::sparse::csc::mul;
+    use crate::sparse::test_matrices::{stencil, triplets_of};
     use nalgebra::{DMatrix, DVector};
-
-    /// A 3D-like SPD band matrix (a 27-point stencil of 3 x 3 blocks).
-    fn stencil(nx: usize, ny: usize, nz: usize) -> Csc {
-        let id = |i: usize, j: usize, k: usize| (i * ny + j) * nz + k;
-        let mut t = Triplets::new(3 * nx * ny * nz);
-        for (i, j, k) in (0..nx).flat_map(|i| (0..ny).flat_map(move |j| (0..nz).map(move |k| (i, j, k)))) {
-            for (di, dj, dk) in (-1i64..=1).flat_map(|a| (-1i64..=1).flat_map(move |b| (-1i64..=1).map(move |c| (a, b, c)))) {
-                let (a, b, c) = (i as i64 + di, j as i64 + dj, k as i64 + dk);
-                if a < 0 || b < 0 || c < 0 || a >= nx as i64 || b >= ny as i64 || c >= nz as i64 {
-                    continue;
-                }
-                for p in 0..3 {
-                    for q in 0..3 {
-                        let v = if (di, dj, dk) == (0, 0, 0) && p == q { 30.0 } else { -0.1 * (1 + p + q) as f64 };
-                        t.add(3 * id(i, j, k) + p, 3 * id(a as usize, b as usize, c as usize) + q, v);
-                    }
-                }
-            }
-        }
-        t.build().unwrap()
-    }
-
-    /// The entries of `a` as triplets, unknown `i` renumbered `to(i)`.
-    fn triplets_of(a: &Csc, to: &dyn Fn(usize) -> usize) -> Triplets {
-        let n = a.ncols();
-        let mut t = Triplets::new(n);
-        let sym = a.symbolic();
-        for j in 0..n {
-            for p in sym.col_ptr()[j]..sym.col_ptr()[j + 1] {
-                t.add(to(sym.row_idx()[p]), to(j), a.val()[p]);
-            }
-        }
-        t
-    }
-
-    #[test]
-    fn simplicial_substitutions_equal_faers_solve() {
-        for (nx, ny, nz) in [(40, 2, 2), (6, 5, 4)] {
-            let a = stencil(nx, ny, nz);
-            let mut chol = Cholesky::new(&a, "test").unwrap();
-            let n = a.nrows();
-            let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
-            let (mut x1, mut x2) = (b.clone(), b.clone());
-            chol.solve_with_faer(&mut x1);
-            chol.solve_in_place(&mut x2);
-            let diff = x1.iter().zip(&x2).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
-            let scale = x1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            assert!(diff <= 1e-13 * scale, "{nx}x{ny}x{nz}: {diff:e}");
-            // And it solves A x = b.
-            let mut ax = vec![0.0; n];
-            mul(&a, &x2, &mut ax, false);
-            let res = ax.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
-            assert!(res < 1e-12, "residual {res:e}");
-            println!("{nx}x{ny}x{nz}: simplicial {}, difference to faer {diff:e}", chol.simplicial.is_some());
-        }
-    }
-
-    /// A banded matrix given in a scrambled order: reverse Cuthill-McKee restores a band no
-    /// wider than the natural one, the factor is solved by its envelope, and the solve equals
-    /// faer's.
-    #[test]
-    fn banded_matrix_is_solved_by_its_envelope() {
-        let natural = stencil(60, 2, 2);
-        let n = natural.nrows();
-        let scramble: Vec<usize> = (0..n).map(|i| (i * 7919) % n).collect();
-        let a = triplets_of(&natural, &|i| scramble[i]).build().unwrap();
-        let bandwidth = |a: &Csc, position: &dyn Fn(usize) -> usize| {
-            let sym = a.symbolic();
-            (0..n).flat_map(|j| sym.row_idx()[sym.col_ptr()[j]..sym.col_ptr()[j + 1]].iter().map(move |&i| (i, j))).map(|(i, j)| position(i).abs_diff(position(j))).max().unwrap()
-        };
-        let order = crate::ordering::reverse_cuthill_mckee(&a);
-        let mut at = vec![0; n];
-        for (new, &old) in order.iter().enumerate() {
-            at[old] = new;
-        }
-        let (b0, b_rcm, b_scrambled) = (bandwidth(&natural, &|i| i), bandwidth(&a, &|i| at[i]), bandwidth(&a, &|i| i));
-        println!("bandwidth: natural {b0}, scrambled {b_scrambled}, reverse Cuthill-McKee {b_rcm}");
-        assert!(b_rcm <= b0 && b_scrambled > 10 * b0);
-        let mut chol = Cholesky::new(&a, "test").unwrap();
-        assert!(chol.envelope.is_some(), "a banded factor is solved by its envelope");
-        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
-        let (mut x1, mut x2) = (b.clone(), b.clone());
-        chol.solve_with_faer(&mut x1);
-        chol.solve_in_place(&mut x2);
-        let diff = x1.iter().zip(&x2).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
-        let scale = x1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        assert!(diff <= 1e-13 * scale, "envelope differs from faer by {diff:e} of {scale:e}");
-    }
-
-    /// The rows of the panels of a supernodal factor: kept whole, the f32 panels solve to the
-    /// f32 rounding; with the rows below 1e-8 of their diagonal dropped, a matrix whose
-    /// inverse decays with distance (a mass-dominated step matrix, like the soil's) loses most
-    /// of its factor's entries and keeps its solution to the same rounding.
-    #[test]
-    fn dropped_panels_keep_the_solution_of_a_decaying_inverse() {
-        // The stencil plus a mass-like diagonal that dominates it, as `c0 M` does the soil's.
-        let k = stencil(30, 9, 9);
-        let n = k.nrows();
-        let mut mass = Triplets::new(n);
-        (0..n).for_each(|i| mass.add(i, i, 1000.0));
-        let a = linear_combination(&[(&k, 1.0), (&mass.build().unwrap(), 1.0)]);
-        let mut chol = Cholesky::new(&a, "test").unwrap();
-        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() + if i == n / 2 { 10.0 } else { 0.0 }).collect();
-        let mut exact = b.clone();
-        chol.solve_in_place(&mut exact);
-        let scale = exact.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let error = |p: &mut PanelFactor| {
-            let mut x = b.clone();
-            p.solve_in_place(&mut x);
-            x.iter().zip(&exact).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt() / scale
-        };
-        let mut whole = chol.panel_factor(0.0).expect("a supernodal factor");
-        let mut dropped = chol.panel_factor(1e-8).unwrap();
-        let mut coarse = chol.panel_factor(1e-2).unwrap();
-        let (e_whole, e_dropped, e_coarse) = (error(&mut whole), error(&mut dropped), error(&mut coarse));
-        let kept = dropped.entries() as f64 / dropped.exact_entries() as f64;
-        println!("panels: whole {e_whole:.2e} ({} entries), 1e-8: {e_dropped:.2e} ({:.0}% kept), 1e-2: {e_coarse:.2e}", whole.entries(), 100.0 * kept);
-        assert!(whole.entries() as f64 > 0.9 * whole.exact_entries() as f64 && e_whole < 1e-6, "only the factor's exact zeros are left out");
-        assert!(kept < 0.5, "{:.0}% kept", 100.0 * kept);
-        assert!(e_dropped < 2.0 * e_whole + 1e-7, "dropping at 1e-8 costs {e_dropped:e} against {e_whole:e}");
-        assert!(e_coarse > 10.0 * e_dropped, "a coarse tolerance is an approximation ({e_coarse:e})");
-    }
 
     /// A state with every DOF displaced, moving and accelerating, none alike.
     fn some_state(n: usize) -> State {
@@ -1380,17 +684,6 @@ mod tests {
             let scale = r.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
             assert!(r.iter().zip(&loads[c * n..(c + 1) * n]).all(|(p, q)| (p - q).abs() <= 1e-12 * scale), "increment load of column {c}");
         }
-    }
-
-    #[test]
-    fn symmetric_product_equals_the_general_one() {
-        let a = stencil(5, 4, 3);
-        let n = a.nrows();
-        let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).cos()).collect();
-        let (mut y1, mut y2) = (vec![1.0; n], vec![1.0; n]);
-        mul(&a, &x, &mut y1, true);
-        mul_symmetric(&a, &x, &mut y2, true);
-        assert!(y1.iter().zip(&y2).all(|(p, q)| (p - q).abs() < 1e-12));
     }
 
     /// The increment load through the Rayleigh form equals the one through `C`, and a wrong
@@ -1525,13 +818,5 @@ mod tests {
         removed.solve_effective_columns(&mut y, 2);
         close(&y, &x, 1e-11, "block solve");
         close(&removed.base_increment_loads_of_displacements(&x, 2), &base.increment_loads_of_displacements(&x, 2), 1e-12, "base increment loads");
-    }
-
-    #[test]
-    fn singular_stiffness_is_reported() {
-        let mut k = Triplets::new(2);
-        k.add_spring(0, Some(1), 1.0); // floating: singular
-        let e = Cholesky::new(&k.build().unwrap(), "static stiffness").err().unwrap();
-        assert!(matches!(e, SparseError::NotPositiveDefinite { .. }), "{e}");
     }
 }

@@ -1,0 +1,15 @@
+//! What can go wrong in assembling, factorising and stepping a sparse system.
+
+#[derive(Debug, thiserror::Error)]
+pub enum SparseError {
+    #[error("matrix assembly failed: {0}")]
+    Assembly(String),
+    #[error("the {what} matrix is not positive definite (pivot {index}): check supports and parameters")]
+    NotPositiveDefinite { what: &'static str, index: usize },
+    #[error("sparse factorisation failed: {0}")]
+    Factorisation(String),
+    #[error("the {what} factor needs {:.1} GB, {:.1} GB of memory are available: use a coarser mesh", *needed as f64 / 1e9, *available as f64 / 1e9)]
+    TooLarge { what: &'static str, needed: usize, available: usize },
+    #[error("the system is factorised for dt = {factorised} s, asked to step {asked} s")]
+    StepMismatch { factorised: f64, asked: f64 },
+}

@@ -1,0 +1,142 @@
+//! The checked plan of a continuum soil, what `Check` and `Setup` both build and refuse, and
+//! the node's ports.
+
+use tttz_node::interfaces::{Exchange, SupportInterface};
+use tttz_node::SolverError;
+use tttz_numerics::sparse::SparseError;
+use tttz_protocol::ports::*;
+use tttz_protocol::{Cells, CheckReport, PortSpec, Setup};
+
+use super::mesh::{Mesh, Zone};
+use super::section::ContinuumSection;
+use super::size::SizeEstimate;
+
+/// The checked plan of a continuum soil, what `Check` and `Setup` both build and refuse: the
+/// section, the track's support points, the size estimate (checked against the machine before
+/// the mesh is built), the mesh and where each support point lands on it.
+pub(super) struct Plan {
+    pub(super) section: ContinuumSection,
+    pub(super) support: SupportInterface,
+    pub(super) port: PortSpec,
+    pub(super) estimate: SizeEstimate,
+    pub(super) mesh: Mesh,
+    /// Per support point of the track: its weights on the embankment top, or `None` beyond the
+    /// mesh's ends (on the outside ground).
+    pub(super) placement: Vec<Option<[(usize, f64); 4]>>,
+}
+
+const MESH_HINT: &str = "use larger elements (element_x, elements_across, layer_elements, ground_elements)";
+
+/// The soil's errors of its linear algebra: a factor too large for the machine is the
+/// scenario's fault (the mesh), the rest the run's.
+pub(super) fn soil_error(e: SparseError) -> SolverError {
+    match e {
+        SparseError::TooLarge { what, needed, available } => SolverError::TooLarge {
+            field: "soil.geometry".into(),
+            what: format!("{what} factor"),
+            needed: needed as u64,
+            available: available as u64,
+            hint: Some(MESH_HINT.into()),
+        },
+        source => SolverError::Numerics { model: "soil", source },
+    }
+}
+
+impl Plan {
+    pub(super) fn new(setup: &Setup) -> Result<Self, SolverError> {
+        let section = ContinuumSection::parse(&setup.section)?;
+        let support = SupportInterface::parse(&setup.interfaces)?;
+        let port = setup
+            .upstream
+            .iter()
+            .find(|p| p.name == TRACK_INTERFACE_DISPLACEMENT)
+            .ok_or_else(|| SolverError::config("soil.model", "the continuum soil needs a track node with support points"))?
+            .clone();
+        if port.points.len() != port.len || port.areas.len() != port.len {
+            return Err(SolverError::Upstream { port: TRACK_INTERFACE_DISPLACEMENT.into(), reason: "the track's support points carry no geometry".into() });
+        }
+        let g = &section.geometry;
+        let on_mesh = |p: &[f64; 3]| p[0] >= g.x_min - 1e-9 && p[0] <= g.x_max + 1e-9;
+        let estimate = SizeEstimate::new(&section, port.points.iter().filter(|p| on_mesh(p)).count());
+        tttz_node::section::fits_in_memory(
+            "soil.geometry",
+            || format!("soil mesh of {:.3e} DOFs ({:.3e} hexahedra, a factor of {:.3e} entries; setup about {})", estimate.dofs, estimate.counts.elements, estimate.factor_entries, tttz_node::solver::duration_text(estimate.setup_seconds)),
+            estimate.memory_bytes,
+            Some(MESH_HINT),
+        )?;
+        if section.interface_condensation && setup.dt > 0.0 && estimate.condensation_bytes > 8e9 {
+            return Err(SolverError::config("soil.interface_condensation", format!("would take {:.1} GB for {:.0} DOFs and {:.0} support points; set it false", estimate.condensation_bytes / 1e9, estimate.dofs, estimate.support_points)));
+        }
+        let mesh = Mesh::new(g);
+        let placement = port
+            .points
+            .iter()
+            .map(|p| {
+                if !on_mesh(p) {
+                    return Ok(None);
+                }
+                mesh.surface_weights(p[0], p[1]).map(Some).ok_or_else(|| {
+                    SolverError::config("soil.geometry.top_half_width", format!("the track's support point at x = {:.2} m, y = {:.2} m is off the embankment top (half width {} m)", p[0], p[1], g.top_half_width))
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Plan { section, support, port, estimate, mesh, placement })
+    }
+}
+
+/// `Check` of `model = "continuum"`: the section, the size estimate and the ports, without
+/// assembling anything.
+pub fn check(setup: &Setup) -> Result<CheckReport, SolverError> {
+    let plan = Plan::new(setup)?;
+    let e = &plan.estimate;
+    let (inputs, outputs) = ports(&plan.mesh, &plan.port.points, &plan.port.areas, &plan.support);
+    Ok(CheckReport {
+        model: "continuum".into(),
+        dofs: 3 * plan.mesh.nodes.len(),
+        memory_bytes: e.memory_bytes as u64,
+        setup_seconds: Some(e.setup_seconds),
+        inputs,
+        outputs,
+        notes: vec![format!(
+            "{} nodes, {} hexahedra; factor about {:.2e} entries; memory {:.2} GB (assembly {:.2}, factors {:.2}, condensation {:.2})",
+            plan.mesh.nodes.len(),
+            plan.mesh.elements.len(),
+            e.factor_entries,
+            e.memory_bytes / 1e9,
+            e.assembly_bytes / 1e9,
+            e.factor_bytes / 1e9,
+            e.condensation_bytes / 1e9
+        )],
+        interface_keys: Some(SupportInterface::keys()),
+    })
+}
+
+/// The soil's ports: the track's support points in, the soil side of the interface and the
+/// elements' deviator stress (with the cells' geometry for the settlement node) out.
+pub(super) fn ports(mesh: &Mesh, points: &[[f64; 3]], areas: &[f64], support: &SupportInterface) -> (Vec<PortSpec>, Vec<PortSpec>) {
+    let n = points.len();
+    let port = |name: &str| PortSpec { name: name.into(), len: n, points: points.to_vec(), areas: areas.to_vec(), cells: None, support_areas: vec![] };
+    let ne = mesh.elements.len();
+    let centroids = (0..ne)
+        .map(|e| {
+            let x = mesh.element_coordinates(e);
+            std::array::from_fn(|k| x.iter().map(|p| p[k]).sum::<f64>() / 8.0)
+        })
+        .collect();
+    let cells = Cells {
+        heights: (0..ne).map(|e| mesh.element_height(e)).collect(),
+        layer: mesh.zones.iter().map(|z| Zone::ALL.iter().position(|a| a == z).unwrap_or(0) as u16).collect(),
+        layers: Zone::ALL.iter().map(|z| z.as_str().to_string()).collect(),
+        column: mesh.column.clone(),
+        columns: mesh.column_xy.clone(),
+    };
+    let inputs = vec![port(TRACK_INTERFACE_DISPLACEMENT), port(TRACK_INTERFACE_VELOCITY)];
+    let outputs = match support.track_soil_exchange {
+        Exchange::Displacement => vec![port(SOIL_INTERFACE_DISPLACEMENT), port(SOIL_INTERFACE_VELOCITY)],
+        Exchange::Robin => vec![port(SOIL_INTERFACE_LOAD)],
+    }
+    .into_iter()
+    .chain([PortSpec { name: SOIL_DEVIATOR_STRESS.into(), len: ne, points: centroids, areas: vec![], cells: Some(cells), support_areas: vec![] }])
+    .collect();
+    (inputs, outputs)
+}

@@ -1,0 +1,365 @@
+//! The continuum soil against its own other paths: condensed and direct steps, single and
+//! double precision, speculative and plain steps, kept and fresh setups.
+
+use super::*;
+use tttz_protocol::ports::*;
+use tttz_protocol::PortSpec;
+
+/// A soil of `section` under `points`. The small test models (from x = 0, 8 m or longer)
+/// get a gravel wedge from 1 to 5 m and no monitors unless the section names them.
+fn setup(section: &str, points: Vec<[f64; 3]>, areas: Vec<f64>) -> Setup {
+    let mut section = section.to_string();
+    if !section.contains("monitors") {
+        section = format!("monitors = []\n{section}");
+    }
+    if !section.contains("wedge_") {
+        section = section.replace("[geometry]\n", "[geometry]\nwedge_start = 1.0\nwedge_end = 5.0\n");
+    }
+    let section = section.as_str();
+    let n = points.len();
+    Setup {
+        dt: 1e-3,
+        dt_r: 1e-3,
+        n_tm: 1,
+        duration: 1.0,
+        model: "continuum".into(),
+        section: section.into(),
+        interfaces: "support_stiffness_per_area = 4.5e9\ntrack_soil_exchange = \"displacement\"\n".into(),
+        // As the track gives them: displacement and velocity at the same points.
+        upstream: [TRACK_INTERFACE_DISPLACEMENT, TRACK_INTERFACE_VELOCITY]
+            .map(|name| PortSpec { name: name.into(), len: n, points: points.clone(), areas: areas.clone(), cells: None, support_areas: vec![] })
+            .into(),
+    }
+}
+
+/// A static load through the support springs: the factorised solve satisfies K u = f, the
+/// surface under the springs settles less than the imposed 1 mm, and the deviator stress
+/// peaks near the loaded surface.
+#[test]
+fn static_support_load_solves_and_stresses_the_surface_layer_most() {
+    let section = "[geometry]\nx_min = 0.0\nx_max = 12.0\nelement_x = 2.0\n";
+    let points = vec![[5.0, -0.5, 0.0], [5.0, 0.5, 0.0], [7.0, 0.0, 0.0]];
+    let areas = vec![1.0, 1.0, 2.0];
+    let mut soil = Continuum::new(&setup(section, points.clone(), areas.clone())).unwrap();
+    let np = points.len();
+    // Track side pushed down 1 mm at every point: load = k A (1 mm - u_soil).
+    let mut input = vec![1e-3; np];
+    input.extend(vec![0.0; np]);
+    let mut out = vec![0.0; 2 * np + soil.mesh.elements.len()];
+    soil.trial(0.0, 0.0, &input, &mut out).unwrap();
+    let applied: f64 = (0..np).map(|i| 4.5e9 * areas[i] * (1e-3 - out[i])).sum();
+    let core = soil.core.get().unwrap();
+    let u = &core.history.trial().u;
+    let mut ku = vec![0.0; u.len()];
+    tttz_numerics::sparse::mul(&core.newmark.k, u, &mut ku, false);
+    // K u = f: summing the z rows of K u minus the support springs' own share leaves the
+    // boundary reaction; simply check K u = load on every DOF.
+    let err = ku.iter().zip(&core.load).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let scale = core.load.iter().map(|f| f.abs()).fold(0.0, f64::max);
+    assert!(err < 1e-8 * scale, "residual {err} vs {scale}");
+    assert!(applied > 0.0 && out[0] > 0.0 && out[0] < 1e-3, "soil surface {} m", out[0]);
+    // Deviator stress is largest near the loaded surface.
+    let ne = soil.mesh.elements.len();
+    let stresses = &out[2 * np..2 * np + ne];
+    let max_e = (0..ne).max_by(|&a, &b| stresses[a].partial_cmp(&stresses[b]).unwrap()).unwrap();
+    let depth = soil.mesh.element_coordinates(max_e).iter().map(|p| p[2]).sum::<f64>() / 8.0;
+    assert!(depth < 2.0, "peak deviator stress at depth {depth} m");
+    println!("soil: {} DOFs; surface settlement {:.4} mm under 1 mm imposed on the springs; peak deviator stress {:.1} kPa", soil.dofs(), out[0] * 1e3, stresses[max_e] / 1e3);
+}
+
+/// The condensed interface is the same linear algebra as the direct step: the accepted
+/// states agree to round-off and the outputs of repeated trials to the f32 rounding of
+/// `Z_E`, with support damping too.
+#[test]
+fn condensed_soil_equals_the_direct_step() {
+    // Two points beyond the mesh's ends stand on the outside ground.
+    let points = vec![[3.0, -1.2, 0.0], [-1.0, 0.0, 0.0], [3.3, 0.0, 0.0], [4.1, 1.2, 0.0], [5.0, 0.4, 0.0], [9.0, 0.0, 0.0]];
+    let areas = vec![0.5, 0.3, 0.6, 0.7, 0.4, 0.3];
+    let np = points.len();
+    let make = |condensed: bool| {
+        let section = format!("interface_condensation = {condensed}\nstep_precision = \"double\"\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
+        let mut st = setup(&section, points.clone(), areas.clone());
+        st.interfaces = "support_stiffness_per_area = 4.5e9\nsupport_damping_per_area = 2.0e6\ntrack_soil_exchange = \"displacement\"\n".into();
+        Continuum::new(&st).unwrap()
+    };
+    let (mut direct, mut condensed) = (make(false), make(true));
+    let ne = direct.mesh.elements.len();
+    let (mut out_d, mut out_c) = (vec![0.0; 2 * np + ne], vec![0.0; 2 * np + ne]);
+    // Static: an outside point sits at k_s x / (k_s + k_w) (springs in series).
+    let mut input = vec![1e-3; np];
+    input.extend(vec![0.0; np]);
+    direct.trial(0.0, 0.0, &input, &mut out_d).unwrap();
+    let expected = 4.5e9 * 1e-3 / (4.5e9 + crate::winkler::K30_SUBGRADE);
+    assert!((out_d[1] - expected).abs() < 1e-12 && (out_d[5] - expected).abs() < 1e-12, "outside point at {} m, expected {expected}", out_d[1]);
+    direct.rollback();
+    let mut worst: f64 = 0.0;
+    let mut scale: f64 = 0.0;
+    for step in 1..=6 {
+        let t = step as f64 * 1e-3;
+        for iteration in 0..3 {
+            let input: Vec<f64> = (0..2 * np)
+                .map(|i| 1e-4 * ((i as f64 + 1.0) * 0.7 * t * 1e3 + iteration as f64 * 0.3).sin() * if i >= np { 5.0 } else { 1.0 })
+                .collect();
+            direct.trial(t, 1e-3, &input, &mut out_d).unwrap();
+            condensed.trial(t, 1e-3, &input, &mut out_c).unwrap();
+            for i in 0..2 * np {
+                worst = worst.max((out_d[i] - out_c[i]).abs());
+                scale = scale.max(out_d[i].abs());
+            }
+        }
+        direct.accept().unwrap();
+        condensed.accept().unwrap();
+        direct.commit().unwrap();
+        condensed.commit().unwrap();
+        let (a, b) = (direct.current_state().unwrap().clone(), condensed.current_state().unwrap().clone());
+        let state_err = a.u.iter().zip(&b.u).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        let state_scale = a.u.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        assert!(state_err <= 1e-10 * state_scale, "state differs by {state_err} (scale {state_scale})");
+        let (sd, sc) = (direct.accepted_stress().unwrap().to_vec(), condensed.accepted_stress().unwrap().to_vec());
+        assert_eq!(sd.len(), sc.len());
+        let stress_err = sd.iter().zip(&sc).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        assert!(stress_err <= 1e-9 * sd.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
+    }
+    // The interface: Z_E is stored in f32 (condensation.rs), 1.5e-8 here, below the
+    // coupling tolerance of 1e-7.
+    assert!(worst <= 5e-8 * scale, "interface outputs differ by {worst} (scale {scale})");
+    println!("condensed vs direct soil: interface outputs differ by {:.2e} of {:.2e}", worst, scale);
+}
+
+/// Single-precision step solves (the default) against double precision: a soil of the
+/// default's materials under support loads that move and oscillate over 40 steps. The
+/// increment form keeps the difference at about 3e-7 of the displacement and of the
+/// deviator stress (measured), far below what soil parameters are known to.
+#[test]
+fn single_precision_steps_match_double_precision() {
+    let (u, s, _) = precision_gap("", 8.0);
+    assert!(u <= 1e-5 && s <= 1e-5, "single precision: displacement {u:e}, deviator stress {s:e}");
+}
+
+/// The default step factor, f32 with the negligible rows of its panels dropped
+/// (`factor_drop_tolerance = 1e-8`), against the f64 factor, on a mesh long enough for
+/// the drop to matter (30 m): most of the factor goes, the steps stay within the f32
+/// rounding of the whole factor.
+#[test]
+fn dropped_factor_steps_match_double_precision() {
+    let (u0, s0, whole) = precision_gap("factor_drop_tolerance = 0.0\n", 30.0);
+    let (u, s, kept) = precision_gap("", 30.0);
+    println!("step factor {kept} of {whole} entries: displacement {u:.2e} (whole f32 factor {u0:.2e}), deviator stress {s:.2e} ({s0:.2e})");
+    assert!(kept < whole / 2, "the drop keeps {kept} of {whole}");
+    assert!(u <= 2.0 * u0 + 1e-7 && s <= 2.0 * s0 + 1e-7, "dropped factor: displacement {u:e} ({u0:e}), deviator stress {s:e} ({s0:e})");
+}
+
+/// Single-precision step solves (`extra` in the section) against double precision: a
+/// soil of the default's materials, `length` m long, under support loads that move and
+/// oscillate over 40 steps. Returns the largest differences of displacement and deviator
+/// stress relative to their largest values, and the entries of the step factor (of the
+/// dropped one if any). The increment form keeps them at about 3e-7 (measured), far below
+/// what soil parameters are known to.
+fn precision_gap(extra: &str, length: f64) -> (f64, f64, usize) {
+    let count = (length / 0.63) as usize - 1;
+    let points: Vec<[f64; 3]> = (0..count).map(|i| [0.3 + 0.63 * i as f64, if i % 2 == 0 { -0.6 } else { 0.6 }, 0.0]).collect();
+    let areas = vec![0.6; points.len()];
+    let np = points.len();
+    let make = |precision: &str| {
+        let section = format!("step_precision = \"{precision}\"\n{extra}[geometry]\nx_min = 0.0\nx_max = {length}\nelement_x = 1.0\n");
+        let mut st = setup(&section, points.clone(), areas.clone());
+        st.interfaces = "support_stiffness_per_area = 1.0e9\ntrack_soil_exchange = \"displacement\"\n".into();
+        Continuum::new(&st).unwrap()
+    };
+    let (mut double, mut single) = (make("double"), make("single"));
+    let factor = single.newmark_mut().unwrap().effective_factor();
+    let entries = factor.dropped_panel_entries().unwrap_or(factor.factor_nonzeros());
+    let ne = double.mesh.elements.len();
+    let (mut out_d, mut out_s) = (vec![0.0; 2 * np + ne], vec![0.0; 2 * np + ne]);
+    let (mut u_err, mut u_scale, mut s_err, mut s_scale): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
+    for step in 1..=40 {
+        let t = step as f64 * 1e-3;
+        // A load passing along the points at 83 m/s, with a 60 Hz ripple.
+        let input: Vec<f64> = (0..2 * np)
+            .map(|i| {
+                let x = points[i % np][0];
+                let w = 1e-4 * (-(x - 83.0 * t * 0.1).powi(2)).exp() * (1.0 + 0.2 * (2.0 * std::f64::consts::PI * 60.0 * t).sin());
+                if i < np { w } else { 0.0 }
+            })
+            .collect();
+        double.trial(t, 1e-3, &input, &mut out_d).unwrap();
+        single.trial(t, 1e-3, &input, &mut out_s).unwrap();
+        for s in [&mut double, &mut single] {
+            s.accept().unwrap();
+            s.commit().unwrap();
+        }
+        let (a, b) = (double.current_state().unwrap().clone(), single.current_state().unwrap().clone());
+        u_err = u_err.max(a.u.iter().zip(&b.u).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max));
+        u_scale = u_scale.max(a.u.iter().map(|x| x.abs()).fold(0.0, f64::max));
+        let (sd, ss) = (double.accepted_stress().unwrap().to_vec(), single.accepted_stress().unwrap().to_vec());
+        s_err = s_err.max(sd.iter().zip(&ss).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max));
+        s_scale = s_scale.max(sd.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
+    }
+    println!("single vs double precision steps ({extra:?}, {length} m): displacement {:.2e} of {:.2e}, deviator stress {:.2e} of {:.2e} Pa", u_err, u_scale, s_err, s_scale);
+    (u_err / u_scale, s_err / s_scale, entries)
+}
+
+/// Speculative steps (the default) give the direct step's results: a static start, then
+/// windows of three trials each committed without an explicit accept (as the orchestrator
+/// drives the soil), a checkpoint, two steps, a restore and the two steps again. The
+/// interface outputs, states, stresses and records agree with the uncondensed soil to the
+/// f32 rounding of `Z_E` applied to the correction `Z Δg`. The forces here jump by their own
+/// size from step to step, so the prediction is poor and the correction as large as the
+/// state: 7e-8 of the state, 2e-7 of the stress (measured; 7e-9 with forces ten times
+/// smoother). In a passage the forces change by a few per cent per soil step.
+#[test]
+fn speculative_steps_equal_the_direct_step() {
+    let points = vec![[3.0, -1.2, 0.0], [-1.0, 0.0, 0.0], [3.3, 0.0, 0.0], [4.1, 1.2, 0.0], [5.0, 0.4, 0.0], [9.0, 0.0, 0.0]];
+    let areas = vec![0.5, 0.3, 0.6, 0.7, 0.4, 0.3];
+    let np = points.len();
+    let make = |condensed: bool, speculative: bool| {
+        let section = format!("interface_condensation = {condensed}\nspeculative_steps = {speculative}\nstep_precision = \"double\"\nmonitors = [4.0]\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
+        let mut st = setup(&section, points.clone(), areas.clone());
+        st.interfaces = "support_stiffness_per_area = 4.5e9\nsupport_damping_per_area = 2.0e6\ntrack_soil_exchange = \"displacement\"\n".into();
+        Continuum::new(&st).unwrap()
+    };
+    let mut soils = [make(false, false), make(true, true)];
+    assert!(soils[1].speculative_steps && !soils[0].speculative_steps);
+    let ne = soils[0].mesh.elements.len();
+    let mut outs = [vec![0.0; 2 * np + ne], vec![0.0; 2 * np + ne]];
+    let input_at = |t: f64, iteration: usize| -> Vec<f64> {
+        (0..2 * np)
+            .map(|i| 1e-4 * (1.0 + ((i as f64 + 1.0) * 0.7 * t * 1e3 + iteration as f64 * 0.3).sin()) * if i >= np { 5.0 } else { 1.0 })
+            .collect()
+    };
+    let (mut worst, mut scale) = ([0.0f64; 2], [0.0f64; 2]);
+    let (mut state_worst, mut stress_worst): (f64, f64) = (0.0, 0.0);
+    let mut window = |soils: &mut [Continuum; 2], step: usize| {
+        let (t, dt) = (step as f64 * 1e-3, if step == 0 { 0.0 } else { 1e-3 });
+        for iteration in 0..3 {
+            let input = input_at(t, iteration);
+            for (soil, out) in soils.iter_mut().zip(outs.iter_mut()) {
+                soil.trial(t, dt, &input, out).unwrap();
+            }
+            // Displacement and velocity, each against its own scale.
+            for (q, range) in [(0..np), (np..2 * np)].into_iter().enumerate() {
+                for i in range {
+                    worst[q] = worst[q].max((outs[0][i] - outs[1][i]).abs());
+                    scale[q] = scale[q].max(outs[0][i].abs());
+                }
+            }
+        }
+        for soil in soils.iter_mut() {
+            soil.commit().unwrap();
+        }
+        let [a, b] = soils;
+        let (sa, sb) = (a.current_state().unwrap().clone(), b.current_state().unwrap().clone());
+        let u_scale = sa.u.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        state_worst = state_worst.max(sa.u.iter().zip(&sb.u).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / u_scale);
+        let (ta, tb) = (a.accepted_stress().unwrap().to_vec(), b.accepted_stress().unwrap().to_vec());
+        let t_scale = ta.iter().fold(0.0, |m: f64, x| m.max(x.abs()));
+        stress_worst = stress_worst.max(ta.iter().zip(&tb).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / t_scale);
+    };
+    for step in 0..=4 {
+        window(&mut soils, step);
+    }
+    let saved: Vec<Vec<u8>> = soils.iter_mut().map(|s| s.checkpoint().unwrap()).collect();
+    for step in 5..=6 {
+        window(&mut soils, step);
+    }
+    for (soil, bytes) in soils.iter_mut().zip(&saved) {
+        soil.restore(bytes).unwrap();
+    }
+    for step in 5..=8 {
+        window(&mut soils, step);
+    }
+    let records: Vec<_> = soils.iter_mut().map(|s| s.records()).collect();
+    assert_eq!(records[0].time, records[1].time);
+    assert_eq!(records[0].time.len(), 9, "the static start and steps 1-8: {:?}", records[0].time);
+    let mut record_worst: f64 = 0.0;
+    for (a, b) in records[0].series.iter().zip(&records[1].series) {
+        let s = a.values.iter().fold(0.0, |m: f64, x| m.max(x.abs()));
+        record_worst = record_worst.max(a.values.iter().zip(&b.values).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / s);
+    }
+    let (du, dv) = (worst[0] / scale[0], worst[1] / scale[1]);
+    println!("speculative vs direct soil (relative): interface displacement {du:.2e}, velocity {dv:.2e}; state {state_worst:.2e}, stress {stress_worst:.2e}, records {record_worst:.2e}");
+    assert!(du <= 5e-7 && dv <= 5e-7, "interface outputs differ by {du:e} (displacement), {dv:e} (velocity)");
+    assert!(state_worst <= 5e-7 && stress_worst <= 5e-7 && record_worst <= 5e-7, "state {state_worst:e}, stress {stress_worst:e}, records {record_worst:e}");
+}
+
+/// The base system's areas: the track's areas with voids in contact when it gives them,
+/// else the nearest supported area on the void's line.
+#[test]
+fn base_areas_put_the_voids_in_contact() {
+    let points = vec![[0.0, -0.5, 0.0], [0.6, -0.5, 0.0], [1.2, -0.5, 0.0], [0.0, 0.5, 0.0], [0.6, 0.5, 0.0]];
+    let mut port = PortSpec { name: TRACK_INTERFACE_DISPLACEMENT.into(), len: 5, points, areas: vec![0.1, 0.0, 0.3, 0.4, 0.0], cells: None, support_areas: vec![] };
+    assert_eq!(base_areas(&port), vec![0.1, 0.1, 0.3, 0.4, 0.4], "nearest supported point on the line");
+    port.support_areas = vec![0.1, 0.2, 0.3, 0.4, 0.5];
+    assert_eq!(base_areas(&port), port.support_areas, "the track's support areas");
+}
+
+/// A soil set up from the kept setup of an earlier run gives that run's results to the
+/// bit. A void (a support point of area 0) reads the same kept setup, and its soil, with
+/// the void's spring removed by the low-rank correction, equals a soil set up directly
+/// without that point (static start and steps; kept setup or fresh, f64 steps).
+#[test]
+fn kept_setup_gives_the_same_soil() {
+    let dir = std::env::temp_dir().join(format!("tttz-soil-setup-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    // Two lines of support points along the track, as the track's baseplate has.
+    let points: Vec<[f64; 3]> = (0..6).flat_map(|i| [-0.6, 0.6].map(|y| [2.5 + 0.63 * i as f64, y, 0.0])).collect();
+    let np = points.len();
+    let make = |points: Vec<[f64; 3]>, areas: Vec<f64>, cache: bool| {
+        let cache = if cache { format!("setup_cache = {:?}\n", dir.display().to_string()) } else { String::new() };
+        let section = format!("{cache}step_precision = \"double\"\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
+        Continuum::new(&setup(&section, points, areas)).unwrap()
+    };
+    let files = || std::fs::read_dir(&dir).map(|d| d.flatten().map(|e| e.file_name().into_string().unwrap()).collect::<Vec<_>>()).unwrap_or_default();
+    // Interface displacements at the points `keep` (port order), and the stresses and the
+    // soil's displacements, over a static start and three steps.
+    let run = |soil: &mut Continuum, keep: &[usize]| -> (Vec<f64>, Vec<f64>) {
+        let (n, ne) = (keep.len(), soil.mesh.elements.len());
+        let (mut interface, mut rest) = (Vec::new(), Vec::new());
+        for step in 0..4 {
+            let mut input = vec![0.0; 2 * n];
+            for (j, &i) in keep.iter().enumerate() {
+                input[j] = 1e-3 * (1.0 + 0.1 * (step * np + i) as f64);
+            }
+            let mut out = vec![0.0; 2 * n + ne];
+            soil.trial(step as f64 * 1e-3, if step == 0 { 0.0 } else { 1e-3 }, &input, &mut out).unwrap();
+            soil.commit().unwrap();
+            interface.push(out[..n].to_vec());
+            rest.extend(&out[2 * n..]);
+        }
+        rest.extend(&soil.current_state().unwrap().u);
+        (interface.concat(), rest)
+    };
+    let every: Vec<usize> = (0..np).collect();
+    let first = run(&mut make(points.clone(), vec![0.3; np], true), &every);
+    let kept = files();
+    assert_eq!(kept.len(), 1, "one kept setup: {kept:?}");
+    let second = run(&mut make(points.clone(), vec![0.3; np], true), &every);
+    assert!(first == second, "the soil from the kept setup differs");
+    assert_eq!(files(), kept, "the same setup is read, not written again");
+    // Point 5 is a void: against the soil without that point.
+    let void = 5;
+    let others: Vec<usize> = (0..np).filter(|&i| i != void).collect();
+    let mut areas = vec![0.3; np];
+    areas[void] = 0.0;
+    let without: Vec<[f64; 3]> = others.iter().map(|&i| points[i]).collect();
+    let (direct_interface, direct_rest) = run(&mut make(without, vec![0.3; np - 1], false), &others);
+    let close = |a: &[f64], b: &[f64], what: &str| {
+        let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let err = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(a.len() == b.len() && err <= 1e-6 * scale, "{what}: {err:e} of {scale:e}");
+        err / scale
+    };
+    let supported = |interface: &[f64]| -> Vec<f64> { interface.chunks(np).flat_map(|step| others.iter().map(|&i| step[i])).collect() };
+    for cached in [true, false] {
+        let (interface, rest) = run(&mut make(points.clone(), areas.clone(), cached), &every);
+        let e1 = close(&supported(&interface), &direct_interface, "interface displacements");
+        let e2 = close(&rest, &direct_rest, "stresses and displacements");
+        println!("void removed (kept setup {cached}): interface {e1:.1e}, stresses and displacements {e2:.1e} of the direct soil's");
+    }
+    // The void matters: the soil with it supported differs by far more.
+    let scale = direct_rest.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let supported_err = first.1.iter().zip(&direct_rest).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(supported_err > 1e-2 * scale, "the void changes the soil: {supported_err:e} of {scale:e}");
+    assert_eq!(files(), kept, "a void reads the same kept setup");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -6,7 +6,7 @@
 //!    node's seconds, DOFs and the coupling iterations, and where the spatial model's extra
 //!    time goes. The whole passage (1.62 s) unless `TTTZ_BENCH_MODELS_DURATION` (s) says
 //!    otherwise; `TTTZ_BENCH_MODELS=0` skips this part.
-//! 2. The default passage on the beam track, on plates over the soil model (`plate_region`)
+//! 2. The default passage on the beam track, on the default's plates over the transition (`plate_region`)
 //!    and on plates everywhere (`elements = "plate"`) side by side, the same figures (issue 17); `TTTZ_BENCH_TRACKS_DURATION` (s),
 //!    `TTTZ_BENCH_TRACKS=0` skips it.
 //! 3. The built-in `default` scenario (the paper's case: 3 CRH2 cars on CRTS III slab track on
@@ -93,9 +93,10 @@ fn models() {
 /// The default passage on the plate track (plates over the soil model, and everywhere) and
 /// on the beam track, side by side (issue 17).
 fn tracks() {
-    let beam = "elements = \"beam\"";
-    let (region, everywhere) = ("elements = \"plate\"\nplate_region = [-10.0, 50.0]", "elements = \"plate\"");
-    let rows = side_by_side("plate and beam track", "TTTZ_BENCH_TRACKS_DURATION", &[("beam", beam, beam), ("plate-region", beam, region), ("plate", beam, everywhere)]);
+    // The default scenario's track: plates over the transition (3 baseplate units).
+    let region = "elements = \"plate\"\nplate_region = [0.0, 40.0]";
+    let (beam, everywhere) = ("elements = \"beam\"\n# plate_region = [0.0, 40.0]", "elements = \"plate\"\n# plate_region = [0.0, 40.0]");
+    let rows = side_by_side("plate and beam track", "TTTZ_BENCH_TRACKS_DURATION", &[("beam", region, beam), ("plate-region", region, region), ("plate", region, everywhere)]);
     let b = &rows[0].1;
     for (label, p) in &rows[1..] {
         println!(

@@ -89,13 +89,13 @@ fn cases(dir: &Path) -> Vec<Case> {
         c("rails wider than the slab", replaced("rail_elements_per_fastener = 1", "rail_elements_per_fastener = 1\nrail_half_gauge = 2.0"), "track.rail_half_gauge"),
         c("void that does not exist", appended("[track.support]\nvoids = [99999]\n"), "track.support.voids"),
         // Issue 17: the plate track's own input.
-        c("plate mesh of needle elements", replaced("elements = \"beam\"", "elements = \"plate\"") + "[track.slab.plate]\nelements_per_fastener = 1\nelements_between_rails = 64\n", "track.slab.plate.elements_between_rails"),
+        c("plate mesh of needle elements", appended("[track.slab.plate]\nelements_per_fastener = 1\nelements_between_rails = 64\n"), "track.slab.plate.elements_between_rails"),
         c("plate mesh without elements", appended("[track.slab.plate]\nelements_outside_rails = 0\n"), "track.slab.plate.elements_outside_rails"),
         c("slab of zero thickness", appended("[track.slab]\nthickness = 0.0\n"), "track.slab.thickness"),
         c("baseplate of negative thickness", appended("[track.baseplate]\nthickness = -0.3\n"), "track.baseplate.thickness"),
         c("rail seat wider than the slab allows", appended("[track.fastener]\nseat_width = 1.2\n"), "track.fastener.seat_width"),
-        c("unknown track elements", replaced("elements = \"beam\"", "elements = \"shell\""), "track.elements"),
-        c("empty plate region", replaced("elements = \"beam\"", "elements = \"plate\"\nplate_region = [10.0, 5.0]"), "track.plate_region"),
+        c("unknown track elements", replaced("elements = \"plate\"", "elements = \"shell\""), "track.elements"),
+        c("empty plate region", replaced("plate_region = [-4.0, 34.0]", "plate_region = [10.0, 5.0]"), "track.plate_region"),
         // Names that must exist.
         c("Li-Selig layer the soil does not have", appended("[settlement.layers.peat]\na_percent = 2.0\nb = 0.2\nm = 2.0\nstatic_strength = 30.0e3\n"), "settlement.layers.peat"),
         c("wheelsets that are not bogies", replaced("total_cycles = 100000", "total_cycles = 100000\nwheelsets_per_bogie = 3"), "settlement.wheelsets_per_bogie"),

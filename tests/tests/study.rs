@@ -76,15 +76,15 @@ fn issue4_quick_study_settles_fast_then_slower_within_the_threshold() {
     }
     assert_eq!(n_p, total);
     assert_eq!(steps[0]["cycles"], 1, "the first jump step is a single cycle: the early settlement is fastest");
-    // The steps grow until they reach the cap or the end of the study (the spatial train's quick
-    // study ends first: 34,020 cycles in step 11, the 20,882 left in step 12).
+    // The steps grow until they reach the cap or the end of the study (the quick study on the
+    // plate track ends first: 30,534 cycles in step 10, the 33,868 left in step 11).
     let reaches_cap = steps.iter().any(|r| r["cycles"].as_u64() == Some(cap));
     let before_last = steps[steps.len() - 2]["cycles"].as_u64().unwrap();
     assert!(reaches_cap || 2 * before_last > cap, "the steps grow to the cap or near it before the study ends: {before_last} cycles before the last step");
     // Grows fast, then slows: the settlement per cycle falls from step to step.
     assert!(rates.windows(2).all(|w| w[1] < w[0]), "settlement per cycle by step: {rates:?}");
     // The transition subgrade (A, over the gravel wedge) ends up settling more than the normal
-    // subgrade (B), as in the paper (here about 2.42 against 1.44 mm).
+    // subgrade (B), as in the paper (here about 2.26 against 1.38 mm).
     let last = steps.last().unwrap();
     assert!(num(last, "settlement_a_mm") > 1.05 * num(last, "settlement_b_mm"), "A settles more than B: {last}");
     // Files of every jump step.

@@ -307,7 +307,7 @@ fn issue17_the_plate_track_runs_a_jump_step_next_to_the_beam_track() {
     let s = Scratch::new("issue17-plate");
     let mut results = Vec::new();
     for elements in ["plate", "beam"] {
-        let text = QUICK.replacen("elements = \"beam\"", &format!("elements = \"{elements}\""), 1).replacen("total_cycles = 100000", "total_cycles = 1", 1);
+        let text = QUICK.replacen("elements = \"plate\"", &format!("elements = \"{elements}\""), 1).replacen("total_cycles = 100000", "total_cycles = 1", 1);
         assert!(text.contains(&format!("elements = \"{elements}\"")) && !text.contains("total_cycles = 100000"), "the quick scenario's keys");
         let out = s.dir.join(elements);
         let f = run(&s.write(&format!("{elements}.toml"), &text), &out);

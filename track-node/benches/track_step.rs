@@ -1,10 +1,11 @@
 //! Cost of one vehicle-track step of the track node alone, on the default scenario's track
 //! (224 m, 24 wheels of 3 cars at 70 kN, Robin exchange with the soil at rest): the beam
-//! track, plates over the soil model (`plate_region = [-10, 50]`) and plates everywhere, side
+//! track, plates over the transition (`plate_region = [0, 40]`, the default's) and plates everywhere, side
 //! by side (issue 17). Per step one trial with a fresh history load and two repeated trials
 //! (the contact and track-soil iterations), then commit. Prints figures; asserts nothing.
 //!
-//! Run: `cargo bench -p track-node --bench track_step` (`TTTZ_BENCH_STEPS`, default 2000).
+//! Run: `cargo bench -p track-node --bench track_step` (`TTTZ_BENCH_STEPS`, default 2000;
+//! `TTTZ_BENCH_VARIANT=plate-region` runs one variant, e.g. under `perf record`).
 
 use std::time::Instant;
 
@@ -34,7 +35,10 @@ fn main() {
     println!("== track node alone, {steps} steps of {DT} s, {nw} wheels, 3 trials a step");
     println!("{:<14} {:>8} {:>9} {:>12} {:>12} {:>12} {:>12}", "variant", "DOFs", "supports", "factor nnz", "envelope", "µs / trial", "vs beam");
     let mut beam = None;
-    for (label, elements) in [("beam", "elements = \"beam\"\n"), ("plate-region", "elements = \"plate\"\nplate_region = [-10.0, 50.0]\n"), ("plate", "elements = \"plate\"\n")] {
+    for (label, elements) in [("beam", "elements = \"beam\"\n"), ("plate-region", "elements = \"plate\"\nplate_region = [0.0, 40.0]\n"), ("plate", "elements = \"plate\"\n")] {
+        if std::env::var("TTTZ_BENCH_VARIANT").is_ok_and(|v| v != label) {
+            continue;
+        }
         let setup = Setup {
             dt: DT,
             dt_r: DT,

@@ -314,6 +314,19 @@ impl SlabTrackSection {
         section::count("track.slab.plate.elements_per_fastener", p.elements_per_fastener, 64)?;
         section::count("track.slab.plate.elements_between_rails", p.elements_between_rails, 64)?;
         section::count("track.slab.plate.elements_outside_rails", p.elements_outside_rails, 64)?;
+        if self.slab.length < 2.0 * self.fastener.spacing {
+            return Err(SolverError::config("track.slab.length", "must hold at least two fasteners"));
+        }
+        if self.length < self.slab.length {
+            return Err(SolverError::config("track.length", format!("{} m is shorter than one slab ({} m)", self.length, self.slab.length)));
+        }
+        if 2.0 * self.rail_half_gauge >= self.slab.width {
+            return Err(SolverError::config("track.rail_half_gauge", format!("the rails ({} m apart) must stand on the slab ({} m wide)", 2.0 * self.rail_half_gauge, self.slab.width)));
+        }
+        if self.slab.width > self.baseplate.width {
+            return Err(SolverError::config("track.slab.width", format!("{} m: the slab must rest on the baseplate ({} m wide)", self.slab.width, self.baseplate.width)));
+        }
+        // After the geometry: a plate mesh is judged on a slab the rails stand on.
         if self.elements == TrackElements::Plate {
             // MITC4 stays accurate for moderate aspect ratios; a plate mesh far from square
             // elements does not represent the slab.
@@ -328,18 +341,6 @@ impl SlabTrackSection {
                     ));
                 }
             }
-        }
-        if self.slab.length < 2.0 * self.fastener.spacing {
-            return Err(SolverError::config("track.slab.length", "must hold at least two fasteners"));
-        }
-        if self.length < self.slab.length {
-            return Err(SolverError::config("track.length", format!("{} m is shorter than one slab ({} m)", self.length, self.slab.length)));
-        }
-        if 2.0 * self.rail_half_gauge >= self.slab.width {
-            return Err(SolverError::config("track.rail_half_gauge", format!("the rails ({} m apart) must stand on the slab ({} m wide)", 2.0 * self.rail_half_gauge, self.slab.width)));
-        }
-        if self.slab.width > self.baseplate.width {
-            return Err(SolverError::config("track.slab.width", format!("{} m: the slab must rest on the baseplate ({} m wide)", self.slab.width, self.baseplate.width)));
         }
         if let Some([a, b]) = self.plate_region {
             section::finite("track.plate_region", a)?;

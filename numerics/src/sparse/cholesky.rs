@@ -387,6 +387,17 @@ mod tests {
     use crate::sparse::csc::{linear_combination, mul, Triplets};
     use crate::sparse::test_matrices::{stencil, triplets_of};
 
+    /// `chol`'s own solve of `b`, its largest difference to faer's solve, and the largest
+    /// entry of faer's solution.
+    fn against_faer(chol: &mut Cholesky, b: &[f64]) -> (Vec<f64>, f64, f64) {
+        let (mut x1, mut x2) = (b.to_vec(), b.to_vec());
+        chol.solve_with_faer(&mut x1);
+        chol.solve_in_place(&mut x2);
+        let diff = x1.iter().zip(&x2).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+        let scale = x1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        (x2, diff, scale)
+    }
+
     #[test]
     fn simplicial_substitutions_equal_faers_solve() {
         for (nx, ny, nz) in [(40, 2, 2), (6, 5, 4)] {
@@ -394,11 +405,7 @@ mod tests {
             let mut chol = Cholesky::new(&a, "test").unwrap();
             let n = a.nrows();
             let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
-            let (mut x1, mut x2) = (b.clone(), b.clone());
-            chol.solve_with_faer(&mut x1);
-            chol.solve_in_place(&mut x2);
-            let diff = x1.iter().zip(&x2).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
-            let scale = x1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let (x2, diff, scale) = against_faer(&mut chol, &b);
             assert!(diff <= 1e-13 * scale, "{nx}x{ny}x{nz}: {diff:e}");
             // And it solves A x = b.
             let mut ax = vec![0.0; n];
@@ -433,11 +440,7 @@ mod tests {
         let mut chol = Cholesky::new(&a, "test").unwrap();
         assert!(chol.envelope.is_some(), "a banded factor is solved by its envelope");
         let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
-        let (mut x1, mut x2) = (b.clone(), b.clone());
-        chol.solve_with_faer(&mut x1);
-        chol.solve_in_place(&mut x2);
-        let diff = x1.iter().zip(&x2).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
-        let scale = x1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let (_, diff, scale) = against_faer(&mut chol, &b);
         assert!(diff <= 1e-13 * scale, "envelope differs from faer by {diff:e} of {scale:e}");
     }
 

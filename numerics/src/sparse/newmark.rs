@@ -657,16 +657,22 @@ mod tests {
         }
     }
 
+    /// The stencil's stiffness (`n` unknowns) and a diagonal mass, no two entries alike.
+    fn stiffness_and_mass(nx: usize, ny: usize, nz: usize) -> (usize, Triplets, Triplets) {
+        let k = stencil(nx, ny, nz);
+        let n = k.ncols();
+        let mut m = Triplets::new(n);
+        (0..n).for_each(|i| m.add(i, i, 1.0 + (i % 7) as f64));
+        (n, triplets_of(&k, &|i| i), m)
+    }
+
     /// The history load in one pass over `M` and `C` equals the two products, and the
     /// increment loads of a block of displacements equal the per-state increment load.
     #[test]
     fn one_pass_loads_equal_the_products() {
-        let k = stencil(5, 4, 3);
-        let n = k.ncols();
-        let kt = triplets_of(&k, &|i| i);
-        let (mut m, mut c) = (Triplets::new(n), Triplets::new(n));
+        let (n, kt, mut m) = stiffness_and_mass(5, 4, 3);
+        let mut c = Triplets::new(n);
         for i in 0..n {
-            m.add(i, i, 1.0 + (i % 7) as f64);
             if i + 3 < n {
                 m.add(i, i + 3, 0.1);
                 m.add(i + 3, i, 0.1);
@@ -708,12 +714,9 @@ mod tests {
     /// Rayleigh form is refused.
     #[test]
     fn rayleigh_increment_load_equals_the_general_one() {
-        let k = stencil(6, 4, 3);
-        let n = k.ncols();
-        let kt = triplets_of(&k, &|i| i);
-        let (mut m, mut rest) = (Triplets::new(n), Triplets::new(n));
+        let (n, kt, m) = stiffness_and_mass(6, 4, 3);
+        let mut rest = Triplets::new(n);
         for i in 0..n {
-            m.add(i, i, 1.0 + (i % 7) as f64);
             if i % 5 == 0 {
                 rest.add(i, i, 3.0);
             }

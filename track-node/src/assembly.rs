@@ -73,7 +73,6 @@ pub fn add_link(t: &mut Triplets, a: &[(usize, f64)], b: &[(usize, f64)], k: f64
     }
 }
 
-
 /// The track's matrices. Each slab and baseplate is assembled with its own element (a beam
 /// unit, or a plate unit: `mesh::Member`), so one track may mix them (`track.plate_region`).
 pub fn assemble(s: &SlabTrackSection, support: &SupportInterface, mesh: &TrackMesh) -> Assembled {

@@ -331,7 +331,7 @@ impl TrackMesh {
                 }
                 Member::DoubleBeam(d) => {
                     for (i, &xi) in d.xs.iter().enumerate() {
-                        (0..4).for_each(|k| x[d.first_dof + 4 * i + k] = xi);
+                        (0..2).for_each(|side| (0..2).for_each(|k| x[d.dof(i, side, k)] = xi));
                     }
                 }
             }

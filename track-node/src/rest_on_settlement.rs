@@ -35,6 +35,8 @@ pub struct RestingTrack {
     weights: Vec<Vec<(usize, f64)>>,
     rail_dofs: [Vec<usize>; 2],
     rail_x: Vec<f64>,
+    /// The factor's ordering, the time stepping's (`TrackMesh::along_track_order`).
+    order: Vec<usize>,
 }
 
 fn dot(w: &[(usize, f64)], u: &[f64]) -> f64 {
@@ -66,6 +68,7 @@ impl RestingTrack {
             weights: supports.iter().map(|p| p.weights.clone()).collect(),
             rail_dofs: [0, 1].map(|r| (0..mesh.rails[r].xs.len()).map(|i| mesh.rails[r].dof(i, 0)).collect()),
             rail_x: rail.xs.clone(),
+            order: mesh.along_track_order(),
         })
     }
 
@@ -87,7 +90,7 @@ impl RestingTrack {
             }
         }
         let csc: Csc = k.build().map_err(|source| SolverError::Numerics { model: "track", source })?;
-        let mut chol = Cholesky::new(&csc, "the resting track's stiffness")
+        let mut chol = Cholesky::with_ordering(&csc, "the resting track's stiffness", Some(&self.order))
             .map_err(|e| SolverError::Rest { reason: format!("the track is not held by the soil (too many voids?): {e}") })?;
         chol.solve_in_place(&mut f);
         Ok(f)

@@ -20,6 +20,9 @@
 
 use std::path::PathBuf;
 
+mod common;
+
+use common::{node_dofs, node_seconds, peak_of};
 use orchestrator::run::{run, RunOptions};
 use orchestrator::scenario::{built_in, Scenario};
 
@@ -65,14 +68,6 @@ fn side_by_side(title: &str, duration_var: &str, variants: &[(&str, &str, &str)]
         );
     }
     rows
-}
-
-fn node_seconds(s: &orchestrator::results::Summary, role: &str) -> f64 {
-    s.nodes.iter().find(|n| format!("{:?}", n.role).to_lowercase() == role).map_or(0.0, |n| n.seconds)
-}
-
-fn node_dofs(s: &orchestrator::results::Summary, role: &str) -> usize {
-    s.nodes.iter().find(|n| format!("{:?}", n.role).to_lowercase() == role).map_or(0, |n| n.dofs)
 }
 
 /// The default passage with each vehicle model, side by side.
@@ -170,15 +165,4 @@ fn n_tm_table() {
     }
     println!("(vs N_TM=1 compares the windows after the static start; the paper's Table 1: 100%, 50%, 25%, 16.7% of N_TM = 1.");
     println!(" node shares are of the whole wall time and count only the answered calls: the soil's step solve runs after its unanswered commit.)");
-}
-
-/// Largest value of the record series of `role` whose name passes `pick`.
-fn peak_of(dir: &std::path::Path, role: &str, pick: impl Fn(&str) -> bool) -> f64 {
-    let mut reader = csv::Reader::from_path(dir.join("records").join(format!("{role}.csv"))).expect("records");
-    let columns: Vec<usize> = reader.headers().expect("header").iter().enumerate().filter(|(_, h)| pick(h)).map(|(i, _)| i).collect();
-    reader
-        .records()
-        .map(|r| r.expect("row"))
-        .flat_map(|r| columns.iter().map(|&i| r[i].parse::<f64>().expect("number")).collect::<Vec<_>>())
-        .fold(f64::MIN, f64::max)
 }

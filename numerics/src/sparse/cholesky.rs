@@ -17,6 +17,19 @@ use super::panel_factor::{PanelFactor, Supernode};
 /// entries (zeros within the band cost less than index loads).
 const ENVELOPE_LIMIT: usize = 3;
 
+/// Precision of a factor or of a Newmark step's solve. A step (`step_precision` in the soil's
+/// and track's sections): `single` solves for the state's increment on the factor in f32,
+/// `double` to f64 accuracy. A factor (`factor_precision`): `single` computes and holds it in
+/// f32 (half the memory; solves that need f64 accuracy are refined against the matrix,
+/// [`super::refinement`]), `double` in f64.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Precision {
+    Single,
+    #[default]
+    Double,
+}
+
 /// A sparse SPD matrix factorised once; solves in place without allocating.
 pub struct Cholesky {
     symbolic: SymbolicCholesky<usize>,
@@ -99,6 +112,27 @@ pub enum FactorValues {
     Single(Vec<f32>),
 }
 
+/// A factor's numeric values, borrowed (to write them without a copy: the paper-size
+/// factor alone takes 8.5 GB).
+#[derive(Debug, Clone, Copy)]
+pub enum FactorValuesRef<'a> {
+    Double(&'a [f64]),
+    Single(&'a [f32]),
+}
+
+impl FactorValuesRef<'_> {
+    pub fn len(&self) -> usize {
+        match self {
+            FactorValuesRef::Double(v) => v.len(),
+            FactorValuesRef::Single(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 impl FactorValues {
     pub fn len(&self) -> usize {
         match self {
@@ -126,21 +160,29 @@ impl Cholesky {
     /// Factorise with a given fill-reducing ordering (`order[new] = old`), or approximate
     /// minimum degree.
     pub fn with_ordering(a: &Csc, what: &'static str, order: Option<&[usize]>) -> Result<Self, SparseError> {
-        Self::build(a, what, order, None)
+        Self::build(a, what, order, None, Precision::Double)
+    }
+
+    /// [`Cholesky::with_ordering`], the numeric factorisation in `precision`: in f32 it needs
+    /// half the memory, and its solves carry an error of about cond(A) x 6e-8 (callers that
+    /// need f64 accuracy refine them, [`super::refinement`]).
+    pub fn with_precision(a: &Csc, what: &'static str, order: Option<&[usize]>, precision: Precision) -> Result<Self, SparseError> {
+        Self::build(a, what, order, None, precision)
     }
 
     /// The factor of `a` from values kept from an earlier factorisation of the same matrix
-    /// with the same ordering ([`Cholesky::values`]): only the symbolic analysis runs.
+    /// with the same ordering ([`Cholesky::values_ref`]): only the symbolic analysis runs.
     pub fn from_values(a: &Csc, what: &'static str, order: Option<&[usize]>, values: FactorValues) -> Result<Self, SparseError> {
-        Self::build(a, what, order, Some(values))
+        Self::build(a, what, order, Some(values), Precision::Double)
     }
 
-    /// The numeric factor: in f32 when the solves run in single precision (all they need),
-    /// else in f64.
-    pub fn values(&self) -> FactorValues {
+    /// The numeric factor, borrowed: in f32 when the solves run in single precision (all they
+    /// need), else in f64.
+    pub fn values_ref(&self) -> FactorValuesRef<'_> {
+        assert!(!self.values.is_empty() || self.single.is_some(), "the whole factor was released");
         match &self.single {
-            Some(s) => FactorValues::Single(s.values.clone()),
-            None => FactorValues::Double(self.values.clone()),
+            Some(s) => FactorValuesRef::Single(&s.values),
+            None => FactorValuesRef::Double(&self.values),
         }
     }
 
@@ -150,7 +192,7 @@ impl Cholesky {
         self.symbolic.perm().map(|p| p.arrays().0.to_vec())
     }
 
-    fn build(a: &Csc, what: &'static str, order: Option<&[usize]>, kept: Option<FactorValues>) -> Result<Self, SparseError> {
+    fn build(a: &Csc, what: &'static str, order: Option<&[usize]>, kept: Option<FactorValues>, precision: Precision) -> Result<Self, SparseError> {
         // Factorisation runs once, in a node's setup while its partners wait: all cores. The
         // per-step solves stay sequential (the nodes share the machine).
         let par = Par::rayon(0);
@@ -185,18 +227,23 @@ impl Cholesky {
                 }
             }
         }
-        let bytes = 8 * symbolic.len_val();
+        let single_values = precision == Precision::Single || matches!(kept, Some(FactorValues::Single(_)));
+        let bytes = if single_values { 4 } else { 8 } * symbolic.len_val();
         if let Some(available) = crate::memory::available().map(|a| a as usize) {
             // Refuse rather than be killed by the kernel halfway through a study.
             if bytes > available * 9 / 10 {
                 return Err(SparseError::TooLarge { what, needed: bytes, available });
             }
         }
-        let mut mem = MemBuffer::new(
-            symbolic
-                .factorize_numeric_llt_scratch::<f64>(par, Default::default())
-                .or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq)),
-        );
+        let mut mem = MemBuffer::new(match kept {
+            // Only the solves' scratch.
+            Some(_) => symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+            None if precision == Precision::Single => symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+            None => symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()).or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq)),
+        });
+        let not_positive = |e| match e {
+            faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => SparseError::NotPositiveDefinite { what, index },
+        };
         let (values, single) = match kept {
             Some(kept) => {
                 if kept.len() != symbolic.len_val() {
@@ -207,15 +254,22 @@ impl Cholesky {
                     FactorValues::Single(v) => (Vec::new(), Some(v)),
                 }
             }
+            None if precision == Precision::Single => {
+                // The matrix rounded to f32 (its pattern shared), factorised in f32: the f64
+                // factor is never held.
+                let a32 = faer::sparse::SparseColMat::<usize, f32>::new(a.symbolic().to_owned().expect("a valid pattern"), a.val().iter().map(|&v| v as f32).collect());
+                let mut scratch = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f32>(par, Default::default()));
+                let mut values = vec![0.0f32; symbolic.len_val()];
+                symbolic
+                    .factorize_numeric_llt(&mut values, a32.as_ref(), Side::Lower, Default::default(), par, MemStack::new(&mut scratch), Default::default())
+                    .map_err(not_positive)?;
+                (Vec::new(), Some(values))
+            }
             None => {
                 let mut values = vec![0.0; symbolic.len_val()];
                 symbolic
                     .factorize_numeric_llt(&mut values, a.as_ref(), Side::Lower, Default::default(), par, MemStack::new(&mut mem), Default::default())
-                    .map_err(|e| match e {
-                        faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => {
-                            SparseError::NotPositiveDefinite { what, index }
-                        }
-                    })?;
+                    .map_err(not_positive)?;
                 (values, None)
             }
         };
@@ -266,19 +320,30 @@ impl Cholesky {
         self.panels = tolerance.and_then(|t| self.panel_factor(t));
     }
 
+    /// Free the whole factor's values when step solves use the dropped-panel factor and the
+    /// whole one is held in f32 only (a factor too large for f64): block solves then run column
+    /// by column on the dropped one (callers refine them, [`super::refinement`]), and
+    /// [`Cholesky::values_ref`] has nothing left to keep. Returns the bytes freed.
+    pub fn release_whole_factor(&mut self) -> usize {
+        if self.panels.is_none() || !self.values.is_empty() {
+            return 0;
+        }
+        self.single.take().map_or(0, |s| 4 * s.values.len())
+    }
+
     /// Entries of the dropped-panel factor, if step solves use one.
     pub fn dropped_panel_entries(&self) -> Option<usize> {
         self.panels.as_ref().map(|p| p.entries())
     }
 
     /// Whether `solve_in_place` rounds to f32 (the rounded or the dropped-panel factor).
-    pub(super) fn single_precision_solves(&self) -> bool {
+    pub fn single_precision_solves(&self) -> bool {
         self.single.is_some() || self.panels.is_some()
     }
 
     /// Whether the factor holds its f64 values (block solves need them), or only the f32 ones
     /// kept from an earlier setup.
-    pub(super) fn has_double_values(&self) -> bool {
+    pub fn has_double_values(&self) -> bool {
         !self.values.is_empty()
     }
 
@@ -325,12 +390,27 @@ impl Cholesky {
     }
 
     /// Overwrite the `n x cols` column-major block `b` with `A⁻¹ b` (all cores: this is setup
-    /// work).
+    /// work), by the f64 factor, or by the f32 one when only that is held (to f32 accuracy:
+    /// [`super::refinement`] refines it).
     pub fn solve_columns_in_place(&mut self, b: &mut [f64], cols: usize) {
         let n = self.symbolic.nrows();
-        assert!(!self.values.is_empty(), "block solves need the f64 factor");
         assert_eq!(b.len(), n * cols, "an n x cols block");
         let par = Par::rayon(0);
+        if self.values.is_empty() && self.single.is_none() {
+            // Only the dropped-panel factor is left ([`Cholesky::release_whole_factor`]).
+            let panels = self.panels.as_mut().expect("a factor holds f64 or f32 values, or its dropped panels");
+            b.chunks_exact_mut(n).for_each(|col| panels.solve_in_place(col));
+            return;
+        }
+        if self.values.is_empty() {
+            let single = self.single.as_ref().expect("a factor holds f64 or f32 values");
+            let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f32>(cols, par));
+            let mut b32: Vec<f32> = b.iter().map(|&v| v as f32).collect();
+            let llt = LltRef::<usize, f32>::new(&self.symbolic, &single.values);
+            llt.solve_in_place_with_conj(Conj::No, faer::MatMut::from_column_major_slice_mut(&mut b32, n, cols), par, MemStack::new(&mut mem));
+            b.iter_mut().zip(&b32).for_each(|(o, &v)| *o = v as f64);
+            return;
+        }
         let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(cols, par));
         let llt = LltRef::<usize, f64>::new(&self.symbolic, &self.values);
         let block = faer::MatMut::from_column_major_slice_mut(b, n, cols);

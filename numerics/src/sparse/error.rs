@@ -10,6 +10,8 @@ pub enum SparseError {
     Factorisation(String),
     #[error("the {what} factor needs {:.1} GB, {:.1} GB of memory are available: use a coarser mesh", *needed as f64 / 1e9, *available as f64 / 1e9)]
     TooLarge { what: &'static str, needed: usize, available: usize },
+    #[error("the refined {what} solve did not converge: a correction of {change:.1e} of the solution after {passes} passes (the f32 factor is too inexact for this matrix: use factor_precision = \"double\")")]
+    Refinement { what: &'static str, change: f64, passes: usize },
     #[error("the system is factorised for dt = {factorised} s, asked to step {asked} s")]
     StepMismatch { factorised: f64, asked: f64 },
 }

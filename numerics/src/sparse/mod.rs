@@ -6,6 +6,7 @@
 //! - [`envelope`], [`panel_factor`]: two storage forms of a factor for fast step solves;
 //! - [`cholesky`]: the factor (faer sparse Cholesky, symbolic analysis and numeric
 //!   factorisation separated);
+//! - [`refinement`]: f64-accurate solves with a factor held in f32;
 //! - [`spring_removal`]: solves of a factorised system with springs taken out (low rank);
 //! - [`newmark`]: the Newmark integrator whose effective stiffness is factorised once per
 //!   study (the time loop allocates nothing).
@@ -19,11 +20,12 @@ pub mod error;
 pub mod newmark;
 pub mod ordering;
 pub mod panel_factor;
+pub mod refinement;
 pub mod spring_removal;
 #[cfg(test)]
 mod test_matrices;
 
-pub use cholesky::{Cholesky, FactorValues};
+pub use cholesky::{Cholesky, FactorValues, FactorValuesRef, Precision};
 pub use csc::{linear_combination, mul, mul_symmetric, Csc, Symmetric32, Triplets};
 pub use error::SparseError;
-pub use newmark::{KeptFactors, Precision, RemovedSpring, SparseNewmark, State};
+pub use newmark::{FactorSetup, KeptFactorRefs, KeptFactors, RemovedSpring, SparseNewmark, State};

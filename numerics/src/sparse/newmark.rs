@@ -3,21 +3,12 @@
 //! over the matrices, single-precision steps, and springs removed from the factors by a
 //! low-rank correction ([`super::spring_removal`]).
 
-use super::cholesky::{Cholesky, FactorValues};
+use super::cholesky::{Cholesky, FactorValues, FactorValuesRef, Precision};
 use super::csc::{linear_combination, mul_symmetric, Csc, Symmetric32, Triplets};
 use super::error::SparseError;
+use super::refinement::{self, Refinement};
 use super::spring_removal::SpringRemoval;
 use crate::newmark::{NewmarkCoefficients, NewmarkParameters};
-
-/// Precision of a Newmark step's solve (`step_precision` in the soil's and track's sections):
-/// `single` solves for the state's increment on the f64 factor rounded to f32
-/// ([`SparseNewmark::set_single_precision_steps`]), `double` on the f64 factor.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Precision {
-    Single,
-    Double,
-}
 
 /// What a [`SparseNewmark`]'s setup can keep for a later setup of the same system: the
 /// factors' values and orderings (effective stiffness; static stiffness if factorised).
@@ -25,6 +16,27 @@ pub struct KeptFactors {
     pub k_eff: FactorValues,
     pub k_eff_order: Option<Vec<usize>>,
     pub k_static: Option<(FactorValues, Option<Vec<usize>>)>,
+}
+
+/// [`KeptFactors`], borrowed from the system that holds them ([`SparseNewmark::kept_factor_refs`]).
+pub struct KeptFactorRefs<'a> {
+    pub k_eff: FactorValuesRef<'a>,
+    pub k_eff_order: Option<Vec<usize>>,
+    pub k_static: Option<(FactorValuesRef<'a>, Option<Vec<usize>>)>,
+}
+
+/// How a [`SparseNewmark`] factorises ([`SparseNewmark::from_matrices`]).
+#[derive(Default)]
+pub struct FactorSetup {
+    /// A fill-reducing ordering for both factors (`order[new] = old`), or approximate minimum
+    /// degree.
+    pub ordering: Option<Vec<usize>>,
+    /// The factors' precision (kept values keep theirs).
+    pub precision: Precision,
+    /// Values kept from an earlier setup of the same system ([`SparseNewmark::kept_factor_refs`]).
+    pub kept: Option<KeptFactors>,
+    /// Springs the factors hold but the system does not.
+    pub removed: Vec<RemovedSpring>,
 }
 
 /// Displacement, velocity, acceleration of a sparse system.
@@ -143,6 +155,17 @@ pub struct SparseNewmark {
     /// Factorised on the first static solve.
     k_static: Option<Cholesky>,
     ordering: Option<Vec<usize>>,
+    /// The factors' precision; with f32 factors, the solves that need f64 accuracy (block
+    /// solves, static solves, and the step's with `step_precision = "double"`) are refined
+    /// against the matrices ([`super::refinement`]).
+    precision: Precision,
+    refinement: Refinement,
+    /// Step solves are refined (f32 factors, f64 steps).
+    refine_steps: bool,
+    /// The last static solution, the next refined static solve's first guess.
+    last_static: Option<Vec<f64>>,
+    /// Static solves made and their refinement passes in all.
+    static_solves: (usize, usize),
     /// Springs the factors hold but the system does not (`with_removed_springs`).
     removed: Option<RemovedSprings>,
     rhs: Vec<f64>,
@@ -163,6 +186,8 @@ struct RemovedSprings {
     springs: Vec<RemovedSpring>,
     /// `K` with the springs, the static factor's matrix.
     k_base: Csc,
+    /// `K_eff` with the springs, the step factor's matrix, kept when refined solves need it.
+    k_eff_base: Option<Csc>,
     effective: Option<SpringRemoval>,
     statics: Option<SpringRemoval>,
 }
@@ -192,43 +217,20 @@ impl SparseNewmark {
     /// With a fill-reducing ordering for both factors (`order[new] = old`; see
     /// [`super::ordering`]), or approximate minimum degree.
     pub fn with_ordering(m: &Triplets, c: &Triplets, k: &Triplets, parameters: NewmarkParameters, dt: f64, ordering: Option<Vec<usize>>) -> Result<Self, SparseError> {
-        Self::with_kept_factors(m, c, k, parameters, dt, ordering, None)
+        Self::from_matrices(m.build()?, c.build()?, k.build()?, parameters, dt, FactorSetup { ordering, ..Default::default() })
     }
 
-    /// [`SparseNewmark::with_ordering`] with the factors' values kept from an earlier setup of
-    /// the same system ([`SparseNewmark::kept_factors`]): the effective stiffness, and the
-    /// static stiffness if it was factorised.
-    pub fn with_kept_factors(
-        m: &Triplets,
-        c: &Triplets,
-        k: &Triplets,
-        parameters: NewmarkParameters,
-        dt: f64,
-        ordering: Option<Vec<usize>>,
-        kept: Option<KeptFactors>,
-    ) -> Result<Self, SparseError> {
-        Self::with_removed_springs(m, c, k, parameters, dt, ordering, kept, Vec::new())
-    }
-
-    /// [`SparseNewmark::with_kept_factors`] for the system `M, C, K`, whose factors are those
-    /// of the base system `M, C + Σ c w wᵀ, K + Σ k w wᵀ` with the `removed` springs (kept
-    /// values are the base's): a study whose track loses support here and there keeps one
-    /// factorisation. Solves correct for the springs' removal by the Woodbury identity
-    /// ([`super::spring_removal`]); everything else (history and increment loads) uses the
-    /// system's own matrices.
-    #[allow(clippy::too_many_arguments)]
-    pub fn with_removed_springs(
-        m: &Triplets,
-        c: &Triplets,
-        k: &Triplets,
-        parameters: NewmarkParameters,
-        dt: f64,
-        ordering: Option<Vec<usize>>,
-        kept: Option<KeptFactors>,
-        removed: Vec<RemovedSpring>,
-    ) -> Result<Self, SparseError> {
+    /// The system `M, C, K` (the matrices are moved in: a caller that drops its triplets first
+    /// does not hold both at once), factorised as `setup` says.
+    ///
+    /// With `setup.removed` springs, the factors are those of the base system
+    /// `M, C + Σ c w wᵀ, K + Σ k w wᵀ` (kept values are the base's): a study whose track loses
+    /// support here and there keeps one factorisation. Solves correct for the springs' removal
+    /// by the Woodbury identity ([`super::spring_removal`]); everything else (history and
+    /// increment loads) uses the system's own matrices.
+    pub fn from_matrices(m: Csc, c: Csc, k: Csc, parameters: NewmarkParameters, dt: f64, setup: FactorSetup) -> Result<Self, SparseError> {
+        let FactorSetup { ordering, precision, kept, removed } = setup;
         let coefficients = NewmarkCoefficients::new(parameters, dt);
-        let (m, c, k) = (m.build()?, c.build()?, k.build()?);
         let n = k.ncols();
         let k_eff_matrix = linear_combination(&[(&k, 1.0), (&m, coefficients.c0), (&c, coefficients.c1)]);
         // `a + Σ value(s) w wᵀ` over the removed springs.
@@ -249,17 +251,37 @@ impl SparseNewmark {
             // The effective stiffness's springs are `(k + c1 c) w wᵀ`.
             (Some(with_springs(&k, &|s| s.stiffness)?), Some(with_springs(&k_eff_matrix, &|s| s.stiffness + coefficients.c1 * s.damping)?))
         };
-        let removed = k_base.map(|k_base| RemovedSprings { springs: removed, k_base, effective: None, statics: None });
         let factor_matrix = base_effective.as_ref().unwrap_or(&k_eff_matrix);
-        let static_matrix = removed.as_ref().map_or(&k, |r| &r.k_base);
+        let static_matrix = k_base.as_ref().unwrap_or(&k);
         let (k_eff, k_static) = match kept {
             Some(kept) => (
                 Cholesky::from_values(factor_matrix, "effective stiffness", kept.k_eff_order.as_deref().or(ordering.as_deref()), kept.k_eff)?,
                 kept.k_static.map(|(v, order)| Cholesky::from_values(static_matrix, "static stiffness", order.as_deref().or(ordering.as_deref()), v)).transpose()?,
             ),
-            None => (Cholesky::with_ordering(factor_matrix, "effective stiffness", ordering.as_deref())?, None),
+            None => (Cholesky::with_precision(factor_matrix, "effective stiffness", ordering.as_deref(), precision)?, None),
         };
-        Ok(SparseNewmark { m, c, k, rayleigh: None, mass_damping: None, coefficients, k_eff, k_eff_matrix, k_static, ordering, removed, rhs: vec![0.0; n], tmp: vec![0.0; n] })
+        let refined = !k_eff.has_double_values();
+        let removed = k_base.map(|k_base| RemovedSprings { springs: removed, k_base, k_eff_base: base_effective.filter(|_| refined), effective: None, statics: None });
+        Ok(SparseNewmark {
+            m,
+            c,
+            k,
+            rayleigh: None,
+            mass_damping: None,
+            coefficients,
+            k_eff,
+            k_eff_matrix,
+            k_static,
+            ordering,
+            precision,
+            refinement: Refinement::default(),
+            refine_steps: false,
+            last_static: None,
+            static_solves: (0, 0),
+            removed,
+            rhs: vec![0.0; n],
+            tmp: vec![0.0; n],
+        })
     }
 
     /// Springs removed from the factorised base system.
@@ -289,20 +311,20 @@ impl SparseNewmark {
         }
         let cols = r.springs.len();
         let mut y = r.dense_columns(n);
-        if !self.k_eff.has_double_values() {
-            for col in y.chunks_exact_mut(n) {
-                self.k_eff.solve_in_place(col);
-            }
-        } else {
-            self.k_eff.solve_columns_in_place(&mut y, cols);
-        }
+        let matrix = r.k_eff_base.as_ref().unwrap_or(&self.k_eff_matrix);
+        refinement::solve_columns(matrix, &mut self.k_eff, &mut y, cols, self.refinement, "effective stiffness").expect("the step factor refines (it did at setup)");
         self.set_effective_spring_removal(&y).expect("the removed springs leave a positive definite step matrix");
     }
 
     /// `K_eff⁻¹ b` of the system (the base's factor, corrected for removed springs).
     fn solve_effective_system(&mut self, b: &mut [f64]) {
         self.ensure_effective_removal();
-        self.k_eff.solve_in_place(b);
+        if self.refine_steps {
+            let matrix = self.removed.as_ref().and_then(|r| r.k_eff_base.as_ref()).unwrap_or(&self.k_eff_matrix);
+            refinement::solve(matrix, &mut self.k_eff, b, self.refinement, "effective stiffness").expect("the step factor refines (it did at setup)");
+        } else {
+            self.k_eff.solve_in_place(b);
+        }
         if let Some(c) = self.removed.as_ref().and_then(|r| r.effective.as_ref()) {
             c.correct(b);
         }
@@ -310,11 +332,11 @@ impl SparseNewmark {
 
     /// The factors' values and orderings, to keep for a later setup of the same system (of the
     /// base system, when springs were removed).
-    pub fn kept_factors(&self) -> KeptFactors {
-        KeptFactors {
-            k_eff: self.k_eff.values(),
+    pub fn kept_factor_refs(&self) -> KeptFactorRefs<'_> {
+        KeptFactorRefs {
+            k_eff: self.k_eff.values_ref(),
             k_eff_order: self.k_eff.ordering(),
-            k_static: self.k_static.as_ref().map(|f| (f.values(), f.ordering())),
+            k_static: self.k_static.as_ref().map(|f| (f.values_ref(), f.ordering())),
         }
     }
 
@@ -322,7 +344,7 @@ impl SparseNewmark {
     pub fn factorise_static(&mut self) -> Result<(), SparseError> {
         if self.k_static.is_none() {
             let matrix = self.removed.as_ref().map_or(&self.k, |r| &r.k_base);
-            self.k_static = Some(Cholesky::with_ordering(matrix, "static stiffness", self.ordering.as_deref())?);
+            self.k_static = Some(Cholesky::with_precision(matrix, "static stiffness", self.ordering.as_deref(), self.precision)?);
         }
         Ok(())
     }
@@ -349,6 +371,13 @@ impl SparseNewmark {
         if !on {
             self.k_eff.set_dropped_panels(None);
         }
+        // An f32 factor solves f64 steps by refinement.
+        self.refine_steps = !on && !self.k_eff.has_double_values();
+    }
+
+    /// When refined solves stop ([`Refinement`]; the default: 1e-12).
+    pub fn set_refinement(&mut self, refinement: Refinement) {
+        self.refinement = refinement;
     }
 
     /// Single-precision step solves with the factor's negligible panel rows dropped
@@ -359,6 +388,22 @@ impl SparseNewmark {
         let on = tolerance > 0.0 && self.k_eff.is_single();
         self.k_eff.set_dropped_panels(on.then_some(tolerance));
         self.k_eff.dropped_panel_entries()
+    }
+
+    /// Keep only the dropped-panel step factor of an f32 step factor
+    /// ([`Cholesky::release_whole_factor`]), after the voids' correction that needs the whole
+    /// one is made. Returns the bytes freed.
+    pub fn release_whole_step_factor(&mut self) -> usize {
+        if self.k_eff.dropped_panel_entries().is_none() || self.k_eff.has_double_values() {
+            return 0;
+        }
+        self.ensure_effective_removal();
+        self.k_eff.release_whole_factor()
+    }
+
+    /// Static solves made, and their refinement passes in all (0 with f64 factors).
+    pub fn static_solves(&self) -> (usize, usize) {
+        self.static_solves
     }
 
     /// Nonzeros of the effective-stiffness factor.
@@ -383,14 +428,21 @@ impl SparseNewmark {
         let n = self.dofs();
         let factor = self.k_static.as_mut().expect("just built");
         if let Some(r) = self.removed.as_mut().filter(|r| r.statics.is_none()) {
-            // The static factor is kept in f64: one block solve.
             let mut y = r.dense_columns(n);
-            factor.solve_columns_in_place(&mut y, r.springs.len());
+            refinement::solve_columns(&r.k_base, factor, &mut y, r.springs.len(), self.refinement, "static stiffness")?;
             let d: Vec<f64> = r.springs.iter().map(|s| s.stiffness).collect();
             r.statics = Some(SpringRemoval::new(n, r.columns(), &d, &y)?);
         }
         s.u.copy_from_slice(f);
-        factor.solve_in_place(&mut s.u);
+        let matrix = self.removed.as_ref().map_or(&self.k, |r| &r.k_base);
+        // All cores (the partners wait for the static start), from the last static solution:
+        // a static start's trials differ little, so with an f32 factor the refinement passes
+        // refine only the difference.
+        let passes = refinement::solve_columns_from(matrix, factor, &mut s.u, 1, self.last_static.as_deref(), self.refinement, "static stiffness")?;
+        if !factor.has_double_values() {
+            self.last_static = Some(s.u.clone());
+        }
+        self.static_solves = (self.static_solves.0 + 1, self.static_solves.1 + passes);
         if let Some(c) = self.removed.as_ref().and_then(|r| r.statics.as_ref()) {
             c.correct(&mut s.u);
         }
@@ -564,12 +616,10 @@ impl SparseNewmark {
 
     /// Overwrite the `n x cols` column-major block `b` with `K_eff⁻¹ b` (one pass over the
     /// factor for all columns).
-    pub fn solve_effective_columns(&mut self, b: &mut [f64], cols: usize) {
-        self.ensure_effective_removal();
-        self.k_eff.solve_columns_in_place(b, cols);
-        if let Some(c) = self.removed.as_ref().and_then(|r| r.effective.as_ref()) {
-            c.correct_columns(b, cols);
-        }
+    pub fn solve_effective_columns(&mut self, b: &mut [f64], cols: usize) -> Result<(), SparseError> {
+        self.solve_base_effective_columns(b, cols)?;
+        self.correct_effective_columns(b, cols);
+        Ok(())
     }
 
     /// Turn the block `b` of base solves (`K_eff,b⁻¹ x`, [`SparseNewmark::solve_base_effective_columns`])
@@ -583,8 +633,9 @@ impl SparseNewmark {
 
     /// [`SparseNewmark::solve_effective_columns`] with the base system's factor alone (no
     /// correction for removed springs): what a kept setup holds.
-    pub fn solve_base_effective_columns(&mut self, b: &mut [f64], cols: usize) {
-        self.k_eff.solve_columns_in_place(b, cols);
+    pub fn solve_base_effective_columns(&mut self, b: &mut [f64], cols: usize) -> Result<(), SparseError> {
+        let matrix = self.removed.as_ref().and_then(|r| r.k_eff_base.as_ref()).unwrap_or(&self.k_eff_matrix);
+        refinement::solve_columns(matrix, &mut self.k_eff, b, cols, self.refinement, "effective stiffness").map(|_| ())
     }
 
     /// One step from `s0` under the end-of-step load `f1`, into `s1`.
@@ -801,7 +852,7 @@ mod tests {
         let p = NewmarkParameters::default();
         let (m, c, k) = assemble(false);
         let mut direct = SparseNewmark::new(&m, &c, &k, p, dt).unwrap();
-        let mut removed = SparseNewmark::with_removed_springs(&m, &c, &k, p, dt, None, None, springs.clone()).unwrap();
+        let mut removed = SparseNewmark::from_matrices(m.build().unwrap(), c.build().unwrap(), k.build().unwrap(), p, dt, FactorSetup { removed: springs.clone(), ..Default::default() }).unwrap();
         let (mb, cb, kb) = assemble(true);
         let base = SparseNewmark::new(&mb, &cb, &kb, p, dt).unwrap();
         let close = |a: &[f64], b: &[f64], tol: f64, what: &str| {
@@ -835,8 +886,8 @@ mod tests {
         // Block solves, and the base's increment loads of displacements.
         let mut x: Vec<f64> = (0..2 * n).map(|i| (i as f64 * 0.7).sin()).collect();
         let mut y = x.clone();
-        direct.solve_effective_columns(&mut x, 2);
-        removed.solve_effective_columns(&mut y, 2);
+        direct.solve_effective_columns(&mut x, 2).unwrap();
+        removed.solve_effective_columns(&mut y, 2).unwrap();
         close(&y, &x, 1e-11, "block solve");
         close(&removed.base_increment_loads_of_displacements(&x, 2), &base.increment_loads_of_displacements(&x, 2), 1e-12, "base increment loads");
     }

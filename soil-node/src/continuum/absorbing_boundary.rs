@@ -8,9 +8,9 @@ use tttz_numerics::sparse::Triplets;
 use super::mesh::Mesh;
 use super::section::ContinuumSection;
 
-/// Springs into `k`, dashpots into `c`, and into `c_rest` what `c` gains beyond the Rayleigh
-/// form `beta K` of the springs.
-pub fn add_viscous_spring_boundaries(s: &ContinuumSection, mesh: &Mesh, k: &mut Triplets, c: &mut Triplets, c_rest: &mut Triplets) {
+/// Springs into `k`, and into `c_rest` the dashpots less the Rayleigh form `beta K` of the
+/// springs (the damping is `alpha M + beta K + c_rest`).
+pub fn add_viscous_spring_boundaries(s: &ContinuumSection, mesh: &Mesh, k: &mut Triplets, c_rest: &mut Triplets) {
     let g = &s.geometry;
     let r = g.layer_bottoms[2] + g.ground_depth;
     for f in &mesh.boundary {
@@ -25,7 +25,6 @@ pub fn add_viscous_spring_boundaries(s: &ContinuumSection, mesh: &Mesh, k: &mut 
                 let kb = if normal { s.boundary_alpha_normal } else { s.boundary_alpha_tangential } * shear / r;
                 let cb = mat.density * if normal { cp } else { cs };
                 k.add(3 * node + axis, 3 * node + axis, kb * a);
-                c.add(3 * node + axis, 3 * node + axis, cb * a);
                 c_rest.add(3 * node + axis, 3 * node + axis, cb * a - s.rayleigh_beta * kb * a);
             }
         }

@@ -4,17 +4,18 @@
 
 use tttz_node::SolverError;
 use tttz_numerics::hex8;
-use tttz_numerics::sparse::Triplets;
+use tttz_numerics::sparse::{linear_combination, Csc, Triplets};
 
 use super::absorbing_boundary::add_viscous_spring_boundaries;
 use super::mesh::Mesh;
 use super::section::ContinuumSection;
 
-/// The assembled system, before the track's support springs.
+/// The assembled system, before the track's support springs. The damping is
+/// `C = alpha M + beta K + c_rest` ([`Assembled::damping`]), so it is never assembled apart
+/// (on the paper-size mesh its triplets alone would take 3.2 GB).
 pub struct Assembled {
     pub m: Triplets,
     pub k: Triplets,
-    pub c: Triplets,
     /// What the boundaries (and later the supports) add to `C` beyond `alpha M + beta K`
     /// (their springs are in `K` too): the increment load's fast path
     /// (`SparseNewmark::set_rayleigh_damping`).
@@ -25,7 +26,7 @@ pub struct Assembled {
 
 pub fn assemble(s: &ContinuumSection, mesh: &Mesh) -> Result<Assembled, SolverError> {
     let n = 3 * mesh.nodes.len();
-    let (mut m, mut k, mut c) = (Triplets::new(n), Triplets::new(n), Triplets::new(n));
+    let (mut m, mut k) = (Triplets::new(n), Triplets::new(n));
     let mut stress_operators = Vec::with_capacity(mesh.elements.len());
     for (e, nodes) in mesh.elements.iter().enumerate() {
         let mat = s.materials.of(mesh.zones[e]);
@@ -49,9 +50,12 @@ pub fn assemble(s: &ContinuumSection, mesh: &Mesh) -> Result<Assembled, SolverEr
         }
         stress_operators.push(db);
     }
-    c.extend_scaled(&m, s.rayleigh_alpha);
-    c.extend_scaled(&k, s.rayleigh_beta);
     let mut c_rest = Triplets::new(n);
-    add_viscous_spring_boundaries(s, mesh, &mut k, &mut c, &mut c_rest);
-    Ok(Assembled { m, k, c, c_rest, stress_operators })
+    add_viscous_spring_boundaries(s, mesh, &mut k, &mut c_rest);
+    Ok(Assembled { m, k, c_rest, stress_operators })
+}
+
+/// `C = alpha M + beta K + c_rest`.
+pub fn damping(s: &ContinuumSection, m: &Csc, k: &Csc, c_rest: &Csc) -> Csc {
+    linear_combination(&[(m, s.rayleigh_alpha), (k, s.rayleigh_beta), (c_rest, 1.0)])
 }

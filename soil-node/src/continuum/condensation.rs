@@ -142,9 +142,9 @@ impl Condensation {
     }
 
     /// The condensation of the factorised base system (without the correction for removed
-    /// springs, [`SparseNewmark::with_removed_springs`]): what a kept setup holds, the same
+    /// springs, [`SparseNewmark::from_matrices`]): what a kept setup holds, the same
     /// for every set of voids.
-    pub fn base_parts(newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> CondensationParts {
+    pub fn base_parts(newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> Result<CondensationParts, SparseError> {
         let n = newmark.dofs();
         let nodes = Self::interface_nodes(supports);
         let ne = nodes.len();
@@ -157,14 +157,14 @@ impl Condensation {
             for (j, &node) in nodes[first..first + cols].iter().enumerate() {
                 block[j * n + 3 * node + 2] = 1.0;
             }
-            newmark.solve_base_effective_columns(block, cols);
+            newmark.solve_base_effective_columns(block, cols)?;
         }
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), columns = ne, points = supports.len(), "soil interface columns solved");
         let rz = newmark.base_increment_loads_of_displacements(&z, ne);
         let (s, g) = Self::responses(&w, &nodes, &z, &rz, n);
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil interface response of the next step");
         let (dv_du, da_du) = newmark.coefficients().update(0.0, 0.0, 0.0, 1.0);
-        CondensationParts { n, w, z: z.iter().map(|&v| v as f32).collect(), s, g, dv_du, da_du }
+        Ok(CondensationParts { n, w, z: z.iter().map(|&v| v as f32).collect(), s, g, dv_du, da_du })
     }
 
     /// `S = W (E Z_E) Wᵀ` and `G = W (E Z_E + Z_Eᵀ R) Wᵀ` (module doc) from `Z_E` and `R`, the

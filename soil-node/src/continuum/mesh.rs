@@ -320,6 +320,15 @@ impl Mesh {
         (mean(4..8) - mean(0..4)).abs()
     }
 
+    /// The DOFs ordered along the track (`order[new] = old`): by the x of their node, then
+    /// by node and axis. Each DOF then couples only to DOFs within about one cross-section of
+    /// it, a band one section wide ([`super::section::ContinuumSection::ordering`]).
+    pub fn along_track_order(&self) -> Vec<usize> {
+        let mut nodes: Vec<usize> = (0..self.nodes.len()).collect();
+        nodes.sort_by(|&a, &b| self.nodes[a][0].total_cmp(&self.nodes[b][0]).then(a.cmp(&b)));
+        nodes.iter().flat_map(|&n| (0..3).map(move |axis| 3 * n + axis)).collect()
+    }
+
     /// Bilinear weights of the top-surface nodes at `(x, y)`, for the z DOF: `[(node, w); 4]`.
     pub fn surface_weights(&self, x: f64, y: f64) -> Option<[(usize, f64); 4]> {
         let find = |v: &[f64], p: f64| -> Option<(usize, f64)> {

@@ -38,7 +38,7 @@ use tttz_node::history::History;
 use tttz_node::interfaces::{Exchange, SupportInterface};
 use tttz_node::{Solver, SolverError};
 use tttz_numerics::sparse::ordering::nested_dissection;
-use tttz_numerics::sparse::{Precision, SparseNewmark, State};
+use tttz_numerics::sparse::{FactorSetup, Precision, SparseNewmark, State, Triplets};
 use tttz_protocol::{NodeInfo, Setup};
 
 use crate::winkler::KelvinVoigtPoint;
@@ -47,7 +47,7 @@ use self::core::Core;
 use speculation::Speculation;
 use worker::Worker;
 use mesh::Mesh;
-use assembly::{assemble, Assembled};
+use assembly::{assemble, damping, Assembled};
 use plan::{ports, soil_error, Plan};
 pub use plan::check;
 pub use supports::{base_areas, SupportCoupling};
@@ -108,13 +108,19 @@ impl Continuum {
         let clock = std::time::Instant::now();
         let Plan { section: s, support, port, mesh, placement, .. } = Plan::new(setup)?;
         let n = 3 * mesh.nodes.len();
-        let Assembled { m, mut k, mut c, mut c_rest, stress_operators } = assemble(&s, &mesh)?;
-        let TrackSupports { supports, removed, mesh_points, outside } = TrackSupports::couple(&s, &support, &port, &placement, &mut k, &mut c, &mut c_rest);
+        let Assembled { m, mut k, mut c_rest, stress_operators } = assemble(&s, &mesh)?;
+        let TrackSupports { supports, removed, mesh_points, outside } = TrackSupports::couple(&s, &support, &port, &placement, &mut k, &mut c_rest);
+        // The matrices, and the triplets dropped before anything is factorised (on the
+        // paper-size mesh K's triplets take 3.2 GB).
+        let build = |t: Triplets| t.build().map_err(soil_error);
+        let (m, k) = (build(m)?, build(k)?);
+        let c = damping(&s, &m, &k, &c_rest.build().map_err(soil_error)?);
         let ordering = match s.ordering {
             Ordering::NestedDissection => {
                 let coordinates: Vec<[f64; 3]> = (0..n).map(|i| mesh.nodes[i / 3]).collect();
-                Some(nested_dissection(&k.build().map_err(soil_error)?, &coordinates))
+                Some(nested_dissection(&k, &coordinates))
             }
+            Ordering::AlongTrack => Some(mesh.along_track_order()),
             Ordering::MinimumDegree => None,
         };
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil assembled");
@@ -129,25 +135,31 @@ impl Continuum {
         let voids = removed.len();
         let (mut newmark, base_condensation) = match kept {
             Some(kept) => {
-                let newmark = SparseNewmark::with_removed_springs(&m, &c, &k, s.newmark, setup.dt, ordering, Some(kept.factors), removed).map_err(soil_error)?;
+                let factors = FactorSetup { ordering, precision: s.factor_precision, kept: Some(kept.factors), removed };
+                let newmark = SparseNewmark::from_matrices(m, c, k, s.newmark, setup.dt, factors).map_err(soil_error)?;
                 tracing::info!(seconds = clock.elapsed().as_secs_f64(), voids, "soil setup read from the cache");
                 (newmark, kept.condensation.filter(|_| condense))
             }
             None => {
-                let mut newmark = SparseNewmark::with_removed_springs(&m, &c, &k, s.newmark, setup.dt, ordering, None, removed).map_err(soil_error)?;
+                let factors = FactorSetup { ordering, precision: s.factor_precision, kept: None, removed };
+                let mut newmark = SparseNewmark::from_matrices(m, c, k, s.newmark, setup.dt, factors).map_err(soil_error)?;
                 tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil factorised");
-                let parts = condense.then(|| Condensation::base_parts(&mut newmark, &supports));
+                let parts = condense.then(|| Condensation::base_parts(&mut newmark, &supports)).transpose().map_err(soil_error)?;
                 if let Some(dir) = &s.setup_cache {
                     // The study's passages all start from a static equilibrium: factorise it
-                    // now, to keep it.
-                    newmark.factorise_static().map_err(soil_error)?;
+                    // now, to keep it; f32 factors (a mesh too large for f64 ones) keep the
+                    // step factor only, and each passage factorises the static stiffness after
+                    // the step factor has given way to its dropped panels (both whole f32
+                    // factors at once would not fit where f32 factors are needed).
+                    if s.factor_precision == Precision::Double {
+                        newmark.factorise_static().map_err(soil_error)?;
+                    }
                     newmark.set_single_precision_steps(s.step_precision == Precision::Single);
-                    let mut kept = setup_cache::KeptSetup { key, factors: newmark.kept_factors(), condensation: parts };
-                    if let Err(e) = setup_cache::store(dir, &mut kept) {
+                    if let Err(e) = setup_cache::store(dir, key, &newmark.kept_factor_refs(), parts.as_ref()) {
                         tracing::warn!("soil: could not keep the setup in {}: {e}", dir.display());
                     }
                     tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil setup kept");
-                    (newmark, kept.condensation)
+                    (newmark, parts)
                 } else {
                     (newmark, parts)
                 }
@@ -163,7 +175,10 @@ impl Continuum {
         newmark.set_rayleigh_damping(s.rayleigh_alpha, s.rayleigh_beta, &c_rest).map_err(soil_error)?;
         newmark.set_single_precision_steps(s.step_precision == Precision::Single);
         let kept_entries = newmark.set_step_factor_drop_tolerance(s.factor_drop_tolerance);
-        tracing::info!(seconds = clock.elapsed().as_secs_f64(), factor = newmark.factor_nonzeros(), step_factor = kept_entries, "soil set up");
+        // An f32 step factor (a mesh too large for f64 factors) keeps only its dropped panels,
+        // so that the static factor fits beside them.
+        let released = newmark.release_whole_step_factor();
+        tracing::info!(seconds = clock.elapsed().as_secs_f64(), factor = newmark.factor_nonzeros(), step_factor = kept_entries, released_gb = released as f64 / 1e9, "soil set up");
         // Surface displacement, then acceleration, under the track centre at each monitor.
         let on_mesh: Vec<(f64, [(usize, f64); 4])> = s.monitors.iter().filter_map(|&x| mesh.surface_weights(x, 0.0).map(|w| (x, w))).collect();
         let monitors: Vec<[(usize, f64); 4]> = on_mesh.iter().map(|(_, w)| *w).collect();

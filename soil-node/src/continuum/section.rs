@@ -82,9 +82,12 @@ pub struct ContinuumSection {
     pub monitors: Vec<f64>,
     pub newmark: NewmarkParameters,
     /// Fill-reducing ordering of the factorised matrices: approximate minimum degree (faer's
-    /// default), or geometric nested dissection. On the 44,000-DOF mesh of the `soil_step`
-    /// bench they give 29.9e6 and 31.8e6 factor nonzeros (measured): the long, narrow mesh
-    /// leaves little to gain over minimum degree.
+    /// default), geometric nested dissection, or along the track (the nodes by x: a band one
+    /// cross-section wide). On the 44,000-DOF mesh of the `soil_step` bench minimum degree
+    /// and nested dissection give 29.9e6 and 31.8e6 factor nonzeros; on the paper-size mesh
+    /// (750,000 DOFs, 0.2 m along x) 2.77e9, 2.58e9 and, along the track, 2.13e9 (faer's
+    /// symbolic factorisation, measured): once the mesh is much longer than its section is
+    /// wide, the band is the smallest.
     pub ordering: Ordering,
     /// The ground under support points beyond the mesh's ends (the track is usually longer
     /// than the soil model, so that the train starts and ends on it).
@@ -102,6 +105,15 @@ pub struct ContinuumSection {
     /// 0.3 s, 2e-6 of the peak displacements and 2e-5 of the peak accelerations. `"double"`
     /// where round-off equality matters (tests against the direct or monolithic solution).
     pub step_precision: Precision,
+    /// Precision the factors are computed and held in: `"double"`, or `"single"` (half the
+    /// memory, for meshes whose f64 factors do not fit: the paper-size mesh's 2.1e9 entries
+    /// take 8.5 GB instead of 17). With f32 factors every solve that needs f64 accuracy (the
+    /// static start, the interface condensation, the voids' correction, and the steps with
+    /// `step_precision = "double"`) is refined against the f64 matrix until its correction is
+    /// below 1e-12 of the solution ([`tttz_numerics::sparse::refinement`]; measured:
+    /// `single_factors_equal_double_factors`); single-precision steps solve on the f32 factor
+    /// directly, as they do on the rounded f64 factor.
+    pub factor_precision: Precision,
     /// With single-precision steps, drop the rows of the step factor's 8-column panels whose
     /// entries are all below this fraction of the row's diagonal entry of `L`
     /// ([`tttz_numerics::sparse::panel_factor`]); 0 keeps the whole factor. The step matrix is
@@ -144,6 +156,7 @@ impl Default for OutsideGround {
 pub enum Ordering {
     NestedDissection,
     MinimumDegree,
+    AlongTrack,
 }
 
 impl Default for ContinuumSection {
@@ -164,6 +177,7 @@ impl Default for ContinuumSection {
             outside: OutsideGround::default(),
             interface_condensation: true,
             step_precision: Precision::Single,
+            factor_precision: Precision::Double,
             factor_drop_tolerance: 1e-8,
             speculative_steps: true,
             setup_cache: None,

@@ -11,7 +11,7 @@ use std::hash::{Hash, Hasher};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
-use tttz_numerics::sparse::{FactorValues, KeptFactors};
+use tttz_numerics::sparse::{FactorValues, FactorValuesRef, KeptFactorRefs, KeptFactors};
 use tttz_protocol::Setup;
 
 use super::condensation::CondensationParts;
@@ -29,15 +29,16 @@ pub struct KeptSetup {
 /// The file: a bincode header with the small parts and the arrays' lengths, then the large
 /// arrays as raw little-endian numbers (bincode decodes them at about 0.5 GB/s; raw reads are
 /// bound by the page cache).
+/// `P`: the condensation's parts, owned when read, borrowed when written.
 #[derive(serde::Serialize, serde::Deserialize)]
-struct Header {
+struct Header<P> {
     format: u32,
     key: u64,
     k_eff_single: bool,
     k_eff_len: usize,
     k_eff_order: Option<Vec<usize>>,
     k_static: Option<(usize, Option<Vec<usize>>)>,
-    condensation: Option<(CondensationParts, usize)>,
+    condensation: Option<(P, usize)>,
 }
 
 /// What the kept setup depends on: the node's version and its whole setup but the partners'
@@ -85,10 +86,10 @@ fn read_values(r: &mut impl Read, single: bool, len: usize) -> std::io::Result<F
     Ok(if single { FactorValues::Single(read_raw(r, len)?) } else { FactorValues::Double(read_raw(r, len)?) })
 }
 
-fn write_values(w: &mut impl Write, v: &FactorValues) -> std::io::Result<()> {
+fn write_values(w: &mut impl Write, v: FactorValuesRef) -> std::io::Result<()> {
     match v {
-        FactorValues::Single(v) => w.write_all(bytes_of(v)),
-        FactorValues::Double(v) => w.write_all(bytes_of(v)),
+        FactorValuesRef::Single(v) => w.write_all(bytes_of(v)),
+        FactorValuesRef::Double(v) => w.write_all(bytes_of(v)),
     }
 }
 
@@ -96,7 +97,7 @@ fn write_values(w: &mut impl Write, v: &FactorValues) -> std::io::Result<()> {
 pub fn load(dir: &Path, key: u64) -> Option<KeptSetup> {
     let f = std::fs::File::open(file(dir, key)).ok()?;
     let mut r = std::io::BufReader::with_capacity(1 << 20, f);
-    let header: Header = bincode::serde::decode_from_std_read(&mut r, bincode::config::standard()).ok()?;
+    let header: Header<CondensationParts> = bincode::serde::decode_from_std_read(&mut r, bincode::config::standard()).ok()?;
     if header.format != FORMAT || header.key != key {
         return None;
     }
@@ -115,34 +116,27 @@ pub fn load(dir: &Path, key: u64) -> Option<KeptSetup> {
     Some(KeptSetup { key, factors: KeptFactors { k_eff, k_eff_order: header.k_eff_order, k_static }, condensation })
 }
 
-/// Keep `setup` (written to a temporary name, then renamed), and remove the others; `setup`
-/// is left as it was.
-pub fn store(dir: &Path, setup: &mut KeptSetup) -> std::io::Result<()> {
-    let z = setup.condensation.as_mut().map(|p| std::mem::take(&mut p.z)).unwrap_or_default();
-    let condensation = setup.condensation.take();
-    let (result, condensation) = write(dir, setup.key, &setup.factors, condensation, &z);
-    setup.condensation = condensation.map(|mut p| {
-        p.z = z;
-        p
-    });
-    result
-}
-
-fn write(dir: &Path, key: u64, k: &KeptFactors, condensation: Option<CondensationParts>, z: &[f32]) -> (std::io::Result<()>, Option<CondensationParts>) {
-    let mut header = Header {
+/// Keep the factors `k` and the condensation's `parts` for `key` (written to a temporary
+/// name, then renamed), and remove the other kept setups.
+pub fn store(dir: &Path, key: u64, k: &KeptFactorRefs, parts: Option<&CondensationParts>) -> std::io::Result<()> {
+    if let Some((FactorValuesRef::Single(_), _)) = &k.k_static {
+        return Err(std::io::Error::other("the static factor is kept in f64"));
+    }
+    // The header carries the parts without `Z_E` (not serialised), which follows raw.
+    let condensation = parts.map(|p| (p, p.z.len()));
+    let header = Header {
         format: FORMAT,
         key,
-        k_eff_single: matches!(k.k_eff, FactorValues::Single(_)),
+        k_eff_single: matches!(k.k_eff, FactorValuesRef::Single(_)),
         k_eff_len: k.k_eff.len(),
         k_eff_order: k.k_eff_order.clone(),
         k_static: k.k_static.as_ref().map(|(v, order)| (v.len(), order.clone())),
-        condensation: condensation.map(|p| (p, z.len())),
+        condensation,
     };
-    let result = write_file(dir, &header, k, z);
-    (result, header.condensation.take().map(|(p, _)| p))
+    write_file(dir, &header, k, parts.map_or(&[][..], |p| &p.z))
 }
 
-fn write_file(dir: &Path, header: &Header, k: &KeptFactors, z: &[f32]) -> std::io::Result<()> {
+fn write_file(dir: &Path, header: &Header<&CondensationParts>, k: &KeptFactorRefs, z: &[f32]) -> std::io::Result<()> {
     let key = header.key;
     std::fs::create_dir_all(dir)?;
     let target = file(dir, key);
@@ -150,13 +144,10 @@ fn write_file(dir: &Path, header: &Header, k: &KeptFactors, z: &[f32]) -> std::i
     {
         let f = std::fs::File::create(&partial)?;
         let mut w = std::io::BufWriter::with_capacity(1 << 20, f);
-        if let Some((FactorValues::Single(_), _)) = &k.k_static {
-            return Err(std::io::Error::other("the static factor is kept in f64"));
-        }
         bincode::serde::encode_into_std_write(header, &mut w, bincode::config::standard()).map_err(std::io::Error::other)?;
-        write_values(&mut w, &k.k_eff)?;
+        write_values(&mut w, k.k_eff)?;
         if let Some((v, _)) = &k.k_static {
-            write_values(&mut w, v)?;
+            write_values(&mut w, *v)?;
         }
         w.write_all(bytes_of(z))?;
         w.flush()?;

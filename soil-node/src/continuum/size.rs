@@ -3,18 +3,29 @@
 //! the estimates `orchestrator check` prints.
 //!
 //! The one quantity that is not a count is the size of the Cholesky factor of the effective
-//! stiffness under minimum-degree ordering. For these meshes (an embankment on a ground block,
-//! extruded along x: `S` cross-sections of `n_s` nodes, `N = 3 S n_s` DOFs) it is
+//! stiffness. For these meshes (an embankment on a ground block, extruded along x: `S`
+//! cross-sections of `n_s` nodes, `N = 3 S n_s` DOFs) it is, under minimum degree (and, near
+//! enough, nested dissection),
 //!
 //! `nnz(L) ≈ 2.25 N (3 n_s)^0.70 S^0.34`,
 //!
 //! a least-squares fit to faer's symbolic factorisation of seven meshes from 4,200 to 750,000
-//! DOFs (the `quick`, `default` and `paper-resolution` soils among them), all within 7%: a banded
-//! factor would hold `N 3 n_s` entries; minimum degree does better across the section (the
-//! exponent 0.70) and a little worse along a longer mesh (more separator levels, 0.34).
+//! DOFs (the `quick`, `default` and `paper-resolution` soils among them), all within 7%; and
+//! ordered along the track, a band one cross-section wide, `nnz(L) ≈ 1.14 N 3 n_s` (the
+//! paper-size mesh and one of 1 m elements with its section: 1.14 and 1.13, measured).
+//! Minimum degree does better across the section (the exponent 0.70) and worse along a longer
+//! mesh (0.34): on the paper-size mesh (S = 301) the band is the smaller.
+//!
+//! The memory follows the order in which the setup holds things ([`super::Continuum::new`]):
+//! the element triplets until the matrices are built; then the step factor (f64, or f32 with
+//! `factor_precision = "single"`) beside the matrices, with the interface condensation's
+//! columns while they are solved; then the dropped-panel step factor; and the static factor.
+//! In f64 the whole step factor stays (block solves use it); in f32 only its dropped panels
+//! stay, freed before the static factor is made.
 
 use super::mesh::MeshCounts;
-use super::section::ContinuumSection;
+use super::section::{ContinuumSection, Ordering};
+use tttz_numerics::sparse::Precision;
 
 /// Bytes of one assembly triplet (row, column, value).
 const TRIPLET: f64 = 24.0;
@@ -22,6 +33,9 @@ const TRIPLET: f64 = 24.0;
 /// machine (2 cores; the default soil's 3.1e10-flop factorisation took 3.5 s, measured).
 const FACTOR_RATE: f64 = 0.9e10;
 const SOLVE_RATE: f64 = 1.5e10;
+/// The fraction of the step factor's entries its dropped panels keep at the default drop
+/// tolerance (1e-8; the default mesh: 26%), with the padding of their 8-wide rows.
+const PANEL_FRACTION: f64 = 0.35;
 
 /// The estimate; counts as f64 (a typo may ask for more than usize holds).
 #[derive(Debug, Clone, Copy)]
@@ -43,10 +57,13 @@ pub struct SizeEstimate {
     pub setup_seconds: f64,
 }
 
-/// Entries of the Cholesky factor of a mesh's stiffness (module docs).
-pub fn factor_entries(c: &MeshCounts) -> f64 {
+/// Entries of the Cholesky factor of a mesh's stiffness under `ordering` (module docs).
+pub fn factor_entries(c: &MeshCounts, ordering: Ordering) -> f64 {
     let n = 3.0 * c.nodes;
-    2.25 * n * (3.0 * c.nodes_per_slice).powf(0.70) * c.slices.powf(0.34)
+    match ordering {
+        Ordering::AlongTrack => 1.14 * n * 3.0 * c.nodes_per_slice,
+        Ordering::MinimumDegree | Ordering::NestedDissection => 2.25 * n * (3.0 * c.nodes_per_slice).powf(0.70) * c.slices.powf(0.34),
+    }
 }
 
 impl SizeEstimate {
@@ -55,28 +72,40 @@ impl SizeEstimate {
         let counts = section.geometry.counts();
         let dofs = 3.0 * counts.nodes;
         let elements = counts.elements;
-        let nnz_l = factor_entries(&counts);
+        let nnz_l = factor_entries(&counts, section.ordering);
         let m = support_points as f64;
-        // K (576 a hexahedron), C (K and the lumped M again), M (24) as triplets, alive through
-        // the setup; four sparse matrices of about 72 entries a DOF (K, M, C, the effective
-        // stiffness) and per element its stress operator (6 x 24) and connectivity, for good.
-        let triplets = TRIPLET * 1200.0 * elements;
-        let matrices = 4.0 * 16.0 * 72.0 * dofs + (6.0 * 24.0 * 8.0 + 80.0) * elements + 24.0 * counts.nodes;
+        // K (576 a hexahedron) and M (24) as triplets, until the matrices are built; then the
+        // sparse matrices of about 72 entries a DOF (K, M, C, the effective stiffness, and K
+        // again with u32 indices for the increment load) and per element its stress operator
+        // (6 x 24) and connectivity, for good.
+        let triplets = TRIPLET * 600.0 * elements;
+        let matrices = 4.6 * 16.0 * 72.0 * dofs + (6.0 * 24.0 * 8.0 + 80.0) * elements + 24.0 * counts.nodes;
         let assembly_bytes = triplets + matrices;
-        // One f64 factor (values and about 10% of indices); the step's f32 copy (its
-        // dropped-panel part: a third); the static start's f64 factor, made in the setup when
-        // the setup is kept for a study (`setup_cache`), else at the first static trial, after
-        // the triplets are gone.
-        let factor = 8.8 * nnz_l;
-        let drop = if section.factor_drop_tolerance > 0.0 { 0.35 } else { 1.0 };
-        let single = 4.0 * drop * nnz_l;
-        let factor_bytes = 2.0 * factor + single;
-        // Z_E in f64 while it is built and in f32 after, and the m x m interface matrices.
-        let (z_build, z_kept) = if section.interface_condensation { (dofs * m * 12.0 + 3.0 * 8.0 * m * m, dofs * m * 4.0 + 3.0 * 8.0 * m * m) } else { (0.0, 0.0) };
+        // A factor: values and about 10% of indices.
+        let single = section.factor_precision == Precision::Single;
+        let factor = if single { 4.4 } else { 8.8 } * nnz_l;
+        // The step solves' f32 factors: f64 factors with single-precision steps keep the whole
+        // factor rounded, and the dropped panels made from it; f32 factors their dropped panels.
+        let single_steps = section.step_precision == Precision::Single;
+        let dropping = section.factor_drop_tolerance > 0.0 && single_steps;
+        let rounded = if single_steps && !single { 4.0 * nnz_l } else { 0.0 };
+        let panels = rounded + if dropping { 4.0 * PANEL_FRACTION * nnz_l } else { 0.0 };
+        // Z_E in f64 while it is built (with its increment loads) and in f32 after, and the
+        // m x m interface matrices.
+        let (z_build, z_kept) = if section.interface_condensation { (dofs * m * 20.0 + 3.0 * 8.0 * m * m, dofs * m * 4.0 + 3.0 * 8.0 * m * m) } else { (0.0, 0.0) };
         let condensation_bytes = z_build;
-        let kept_static = if section.setup_cache.is_some() { factor } else { 0.0 };
-        let setup_peak = assembly_bytes + factor + kept_static + z_build;
-        let run_peak = matrices + factor_bytes + z_kept;
+        // A study keeps its setup (`setup_cache`): the static factor is made in the setup,
+        // beside the step factor (in f32: after the step factor's values are written and freed).
+        let kept_static = section.setup_cache.is_some() && !single;
+        let step_factor_bytes = factor + panels;
+        let setup_peak = (triplets + matrices).max(matrices + factor + z_build + if kept_static { factor } else { 0.0 });
+        let run_peak = if single {
+            // The whole step factor is freed once its panels are built; then the static one.
+            matrices + z_kept + (factor + panels).max(panels + factor)
+        } else {
+            matrices + z_kept + step_factor_bytes + factor
+        };
+        let factor_bytes = if single { factor + panels } else { step_factor_bytes + factor };
         let b = nnz_l / dofs.max(1.0);
         let factor_seconds = 1.1 * dofs * b * b / FACTOR_RATE;
         let condensation_seconds = if section.interface_condensation { 4.0 * m * nnz_l / SOLVE_RATE } else { 0.0 };
@@ -124,7 +153,7 @@ mod tests {
         let quick = Geometry { x_min: -4.0, x_max: 34.0, element_x: 2.0, elements_across: 5, layer_elements: [1, 2, 2], ground_depth: 6.0, ground_elements: 3, ground_side_elements: 2, ..Default::default() };
         let default = Geometry { x_min: -10.0, x_max: 50.0, element_x: 1.0, elements_across: 9, layer_elements: [2, 3, 3], ground_depth: 8.0, ground_elements: 8, ..Default::default() };
         for (name, g) in [("quick", quick), ("default", default)] {
-            let (estimate, actual) = (factor_entries(&g.counts()), symbolic_entries(&g));
+            let (estimate, actual) = (factor_entries(&g.counts(), Ordering::MinimumDegree), symbolic_entries(&g));
             println!("{name}: estimated {estimate:.3e} factor entries, symbolic {actual:.3e}");
             assert!((estimate / actual - 1.0).abs() < 0.12, "{name}: {estimate} vs {actual}");
         }
@@ -136,5 +165,49 @@ mod tests {
         s.geometry.elements_across = 100_000;
         let e = SizeEstimate::new(&s, 500);
         assert!(e.dofs > 1e7 && e.memory_bytes > 1e13, "{e:?}");
+    }
+}
+
+#[cfg(test)]
+mod experiment {
+    use crate::continuum::mesh::{Geometry, Mesh};
+    use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymmetricOrdering};
+    use tttz_numerics::sparse::Triplets;
+
+    #[test]
+    #[ignore]
+    fn orderings_at_paper_size() {
+        let ex: f64 = std::env::var("EX").ok().and_then(|v| v.parse().ok()).unwrap_or(0.2);
+        let g = Geometry { x_min: -10.0, x_max: 50.0, element_x: ex, elements_across: 18, layer_elements: [4, 6, 6], ground_depth: 8.0, ground_elements: 16, ground_side_elements: 6, ..Default::default() };
+        let mesh = Mesh::new(&g);
+        let n = 3 * mesh.nodes.len();
+        let mut k = Triplets::new(n);
+        for e in &mesh.elements {
+            for &a in e {
+                for &b in e {
+                    if a >= b {
+                        for (i, j) in (0..3).flat_map(|i| (0..3).map(move |j| (i, j))) {
+                            k.add(3 * a + i, 3 * b + j, 1.0);
+                            if a != b { k.add(3 * b + j, 3 * a + i, 1.0); }
+                        }
+                    }
+                }
+            }
+        }
+        let a = k.build().unwrap();
+        println!("n {n}, nnz(A) {}", a.symbolic().row_idx().len());
+        let t = std::time::Instant::now();
+        let amd = factorize_symbolic_cholesky(a.symbolic(), faer::Side::Lower, SymmetricOrdering::Amd, Default::default()).unwrap().len_val();
+        println!("amd {amd:.3e} in {:.1} s", t.elapsed().as_secs_f64());
+        let coordinates: Vec<[f64; 3]> = (0..n).map(|i| mesh.nodes[i / 3]).collect();
+        let t = std::time::Instant::now();
+        let nd = tttz_numerics::sparse::ordering::nested_dissection(&a, &coordinates);
+        let mut inv = vec![0; n];
+        for (new, &old) in nd.iter().enumerate() { inv[old] = new; }
+        let s = factorize_symbolic_cholesky(a.symbolic(), faer::Side::Lower, SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&nd, &inv, n)), Default::default()).unwrap().len_val();
+        println!("nd {s:.3e} in {:.1} s", t.elapsed().as_secs_f64());
+        let ident: Vec<usize> = (0..n).collect();
+        let s = factorize_symbolic_cholesky(a.symbolic(), faer::Side::Lower, SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&ident, &ident, n)), Default::default()).unwrap().len_val();
+        println!("natural {s:.3e}");
     }
 }

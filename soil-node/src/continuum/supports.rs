@@ -51,9 +51,9 @@ pub struct TrackSupports {
 
 impl TrackSupports {
     /// The support springs `k A N Nᵀ` (and dashpots) on the vertical DOFs of the top face
-    /// under each point (`placement`: its weights, `None` off the mesh), added to `k`, `c` and
-    /// `c_rest`.
-    pub fn couple(s: &ContinuumSection, support: &SupportInterface, port: &PortSpec, placement: &[Option<[(usize, f64); 4]>], k: &mut Triplets, c: &mut Triplets, c_rest: &mut Triplets) -> Self {
+    /// under each point (`placement`: its weights, `None` off the mesh), added to `k` and, less
+    /// their Rayleigh form `beta K`, to `c_rest`.
+    pub fn couple(s: &ContinuumSection, support: &SupportInterface, port: &PortSpec, placement: &[Option<[(usize, f64); 4]>], k: &mut Triplets, c_rest: &mut Triplets) -> Self {
         let (ks, cs) = (support.support_stiffness_per_area, support.support_damping_per_area);
         let base_areas = base_areas(port);
         let mut removed = Vec::new();
@@ -71,7 +71,6 @@ impl TrackSupports {
             for &(a, wa) in &weights {
                 for &(b, wb) in &weights {
                     k.add(3 * a + 2, 3 * b + 2, kp * wa * wb);
-                    c.add(3 * a + 2, 3 * b + 2, cp * wa * wb);
                     c_rest.add(3 * a + 2, 3 * b + 2, (cp - s.rayleigh_beta * kp) * wa * wb);
                 }
             }

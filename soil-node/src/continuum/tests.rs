@@ -156,23 +156,43 @@ fn dropped_factor_steps_match_double_precision() {
 /// dropped one if any). The increment form keeps them at about 3e-7 (measured), far below
 /// what soil parameters are known to.
 fn precision_gap(extra: &str, length: f64) -> (f64, f64, usize) {
+    let geometry = format!("[geometry]\nx_min = 0.0\nx_max = {length}\nelement_x = 1.0\n");
+    let gap = response_gap(&format!("step_precision = \"double\"\n{extra}{geometry}"), &format!("step_precision = \"single\"\n{extra}{geometry}"), length, false, 40);
+    (gap.steps.0, gap.steps.1, gap.step_factor_entries)
+}
+
+/// How far two soils' responses lie apart ([`response_gap`]): the largest differences of
+/// displacement and of deviator stress relative to their largest values, at the static start
+/// and over the steps, and the entries of the second soil's step factor (of its dropped
+/// panels if any).
+struct Gap {
+    statics: (f64, f64),
+    steps: (f64, f64),
+    step_factor_entries: usize,
+}
+
+/// Soils of the sections `a` (the reference) and `b`, `length` m long, under support loads
+/// that move along the track at 83 m/s and oscillate at 60 Hz: a static start under the
+/// first load if `static_start`, then `steps` steps of 1 ms.
+fn response_gap(a: &str, b: &str, length: f64, static_start: bool, steps: usize) -> Gap {
+    let label = |s: &str| s.lines().take_while(|l| !l.starts_with('[')).collect::<Vec<_>>().join(", ");
     let count = (length / 0.63) as usize - 1;
     let points: Vec<[f64; 3]> = (0..count).map(|i| [0.3 + 0.63 * i as f64, if i % 2 == 0 { -0.6 } else { 0.6 }, 0.0]).collect();
     let areas = vec![0.6; points.len()];
     let np = points.len();
-    let make = |precision: &str| {
-        let section = format!("step_precision = \"{precision}\"\n{extra}[geometry]\nx_min = 0.0\nx_max = {length}\nelement_x = 1.0\n");
-        let mut st = setup(&section, points.clone(), areas.clone());
+    let make = |section: &str| {
+        let mut st = setup(section, points.clone(), areas.clone());
         st.interfaces = "support_stiffness_per_area = 1.0e9\ntrack_soil_exchange = \"displacement\"\n".into();
         Continuum::new(&st).unwrap()
     };
-    let (mut double, mut single) = (make("double"), make("single"));
+    let (mut double, mut single) = (make(a), make(b));
     let factor = single.newmark_mut().unwrap().effective_factor();
     let entries = factor.dropped_panel_entries().unwrap_or(factor.factor_nonzeros());
     let ne = double.mesh.elements.len();
     let (mut out_d, mut out_s) = (vec![0.0; 2 * np + ne], vec![0.0; 2 * np + ne]);
-    let (mut u_err, mut u_scale, mut s_err, mut s_scale): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
-    for step in 1..=40 {
+    let (mut statics, mut u_err, mut u_scale, mut s_err, mut s_scale): ((f64, f64), f64, f64, f64, f64) = ((0.0, 0.0), 0.0, 0.0, 0.0, 0.0);
+    let first = if static_start { 0 } else { 1 };
+    for step in first..=steps {
         let t = step as f64 * 1e-3;
         // A load passing along the points at 83 m/s, with a 60 Hz ripple.
         let input: Vec<f64> = (0..2 * np)
@@ -182,8 +202,9 @@ fn precision_gap(extra: &str, length: f64) -> (f64, f64, usize) {
                 if i < np { w } else { 0.0 }
             })
             .collect();
-        double.trial(t, 1e-3, &input, &mut out_d).unwrap();
-        single.trial(t, 1e-3, &input, &mut out_s).unwrap();
+        let dt = if step == 0 { 0.0 } else { 1e-3 };
+        double.trial(t, dt, &input, &mut out_d).unwrap();
+        single.trial(t, dt, &input, &mut out_s).unwrap();
         for s in [&mut double, &mut single] {
             s.accept().unwrap();
             s.commit().unwrap();
@@ -194,9 +215,35 @@ fn precision_gap(extra: &str, length: f64) -> (f64, f64, usize) {
         let (sd, ss) = (double.accepted_stress().unwrap().to_vec(), single.accepted_stress().unwrap().to_vec());
         s_err = s_err.max(sd.iter().zip(&ss).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max));
         s_scale = s_scale.max(sd.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
+        if step == 0 {
+            statics = (u_err / u_scale, s_err / s_scale);
+        }
     }
-    println!("single vs double precision steps ({extra:?}, {length} m): displacement {:.2e} of {:.2e}, deviator stress {:.2e} of {:.2e} Pa", u_err, u_scale, s_err, s_scale);
-    (u_err / u_scale, s_err / s_scale, entries)
+    println!("{} against {} ({length} m): displacement {:.2e} of {:.2e}, deviator stress {:.2e} of {:.2e} Pa", label(b), label(a), u_err, u_scale, s_err, s_scale);
+    Gap { statics, steps: (u_err / u_scale, s_err / s_scale), step_factor_entries: entries }
+}
+
+/// Factors held in f32 (`factor_precision = "single"`, what the paper-size mesh needs)
+/// against f64 factors, on a mesh of 100,000 DOFs (the default's section, 0.4 m along the
+/// track, 80 m): with f64 steps (every solve refined against the f64 matrix), the static
+/// start and 50 steps equal the f64 factors' within 1e-7 of the displacement and of the
+/// deviator stress (measured: about 1e-12); with the default single-precision steps on the
+/// f32 factor's dropped panels, within the f32 rounding the default's f64 factor has too.
+#[test]
+fn single_factors_equal_double_factors() {
+    let geometry = "ordering = \"along-track\"\n[geometry]\nx_min = 0.0\nx_max = 80.0\nelement_x = 0.4\nwedge_start = 3.0\nwedge_end = 23.0\n";
+    let g: crate::continuum::mesh::Geometry = toml::from_str(&geometry[geometry.find("[geometry]").unwrap() + 11..]).unwrap();
+    let dofs = 3.0 * g.counts().nodes;
+    assert!((95_000.0..130_000.0).contains(&dofs), "a mesh of about 100,000 DOFs: {dofs}");
+    let double = format!("factor_precision = \"double\"\nstep_precision = \"double\"\n{geometry}");
+    let refined = response_gap(&double, &format!("factor_precision = \"single\"\nstep_precision = \"double\"\n{geometry}"), 80.0, true, 50);
+    println!("{dofs} DOFs, f32 factors refined: static start {:.1e} / {:.1e}, 50 steps {:.1e} / {:.1e} (displacement / deviator stress)", refined.statics.0, refined.statics.1, refined.steps.0, refined.steps.1);
+    assert!(refined.statics.0 <= 1e-7 && refined.statics.1 <= 1e-7, "static start: {:?}", refined.statics);
+    assert!(refined.steps.0 <= 1e-7 && refined.steps.1 <= 1e-7, "50 steps: {:?}", refined.steps);
+    let fast = response_gap(&double, &format!("factor_precision = \"single\"\n{geometry}"), 80.0, true, 50);
+    println!("f32 factors, single-precision steps on the dropped panels: static start {:.1e} / {:.1e}, 50 steps {:.1e} / {:.1e}", fast.statics.0, fast.statics.1, fast.steps.0, fast.steps.1);
+    assert!(fast.statics.0 <= 1e-7 && fast.statics.1 <= 1e-7, "the static start is refined: {:?}", fast.statics);
+    assert!(fast.steps.0 <= 1e-5 && fast.steps.1 <= 1e-5, "single-precision steps: {:?}", fast.steps);
 }
 
 /// Speculative steps (the default) give the direct step's results: a static start, then
@@ -304,11 +351,12 @@ fn kept_setup_gives_the_same_soil() {
     // Two lines of support points along the track, as the track's baseplate has.
     let points: Vec<[f64; 3]> = (0..6).flat_map(|i| [-0.6, 0.6].map(|y| [2.5 + 0.63 * i as f64, y, 0.0])).collect();
     let np = points.len();
-    let make = |points: Vec<[f64; 3]>, areas: Vec<f64>, cache: bool| {
+    let make_in = |points: Vec<[f64; 3]>, areas: Vec<f64>, cache: bool, factors: &str| {
         let cache = if cache { format!("setup_cache = {:?}\n", dir.display().to_string()) } else { String::new() };
-        let section = format!("{cache}step_precision = \"double\"\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
+        let section = format!("{cache}step_precision = \"double\"\nfactor_precision = \"{factors}\"\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
         Continuum::new(&setup(&section, points, areas)).unwrap()
     };
+    let make = |points: Vec<[f64; 3]>, areas: Vec<f64>, cache: bool| make_in(points, areas, cache, "double");
     let files = || std::fs::read_dir(&dir).map(|d| d.flatten().map(|e| e.file_name().into_string().unwrap()).collect::<Vec<_>>()).unwrap_or_default();
     // Interface displacements at the points `keep` (port order), and the stresses and the
     // soil's displacements, over a static start and three steps.
@@ -361,5 +409,16 @@ fn kept_setup_gives_the_same_soil() {
     let supported_err = first.1.iter().zip(&direct_rest).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
     assert!(supported_err > 1e-2 * scale, "the void changes the soil: {supported_err:e} of {scale:e}");
     assert_eq!(files(), kept, "a void reads the same kept setup");
+    // f32 factors keep their step factor (the static one is made anew in each run): the soil
+    // from the kept setup gives the first run's results to the bit, and those of the f64
+    // factors to the refinement's tolerance.
+    let _ = std::fs::remove_dir_all(&dir);
+    let single = run(&mut make_in(points.clone(), vec![0.3; np], true, "single"), &every);
+    assert_eq!(files().len(), 1, "the f32 setup is kept");
+    let again = run(&mut make_in(points.clone(), vec![0.3; np], true, "single"), &every);
+    assert!(single == again, "the soil from the kept f32 setup differs");
+    close(&single.1, &first.1, "f32 factors against f64 factors");
+    let e = single.1.iter().zip(&first.1).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / first.1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(e < 1e-9, "f32 factors, refined: {e:e} of the f64 factors' results");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -68,7 +68,8 @@ pub fn solve_columns_from(a: &Csc, factor: &mut Cholesky, b: &mut [f64], cols: u
         }
         None => factor.solve_columns_in_place(b, cols),
     }
-    iterate(refinement, what, |x, d| {
+    let first = initial.map_or(1.0, |_| relative_change(&residual, b, n));
+    iterate(refinement, what, first, |x, d| {
         product(x, d);
         factor.solve_columns_in_place(d, cols);
     }, b, &mut residual, n)
@@ -101,21 +102,27 @@ pub fn solve_from(a: &Csc, factor: &mut Cholesky, b: &mut [f64], initial: Option
         }
         None => factor.solve_in_place(b),
     }
-    iterate(refinement, what, |x, d| {
+    let first = initial.map_or(1.0, |_| relative_change(&residual, b, n));
+    iterate(refinement, what, first, |x, d| {
         residual_of(x, d);
         factor.solve_in_place(d);
     }, b, &mut residual, n)
 }
 
-/// The passes: `correction(x, d)` puts the next correction of `x` into `d`; stops when the
-/// largest relative correction is below the tolerance, fails when it stops shrinking.
-fn iterate(refinement: Refinement, what: &'static str, mut correction: impl FnMut(&[f64], &mut [f64]), x: &mut [f64], d: &mut [f64], n: usize) -> Result<usize, SparseError> {
-    let mut last = f64::INFINITY;
+/// The passes: `correction(x, d)` puts the next correction of `x` into `d`, `first` the
+/// relative size of the correction that made `x` (1 for a first solve). Stops when the error
+/// left is below the tolerance: the last correction was, or it shrank by a rate `ρ < 1/2`
+/// and the error it leaves, about `ρ` times itself (a geometric sequence), is. With an f32
+/// factor `ρ` is about 1e-7, so one pass usually suffices. Fails when the corrections stop
+/// shrinking.
+fn iterate(refinement: Refinement, what: &'static str, first: f64, mut correction: impl FnMut(&[f64], &mut [f64]), x: &mut [f64], d: &mut [f64], n: usize) -> Result<usize, SparseError> {
+    let mut last = first;
     for pass in 1..=refinement.max_passes {
         correction(x, d);
         let change = relative_change(d, x, n);
         x.iter_mut().zip(d.iter()).for_each(|(x, d)| *x += d);
-        if change <= refinement.tolerance {
+        let rate = change / last;
+        if change <= refinement.tolerance || (rate < 0.5 && change * rate <= refinement.tolerance) {
             return Ok(pass);
         }
         if change > 0.9 * last && pass > 2 {

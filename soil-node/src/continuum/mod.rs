@@ -456,7 +456,12 @@ impl Continuum {
         self.pending = None;
         self.drop_speculation()?;
         let core = self.core.get()?;
+        let clock = std::time::Instant::now();
         core.solve_full(t, dt, &g)?;
+        if dt == 0.0 {
+            let (solves, passes) = core.newmark.static_solves();
+            tracing::debug!(seconds = clock.elapsed().as_secs_f64(), solves, passes, "soil static trial");
+        }
         self.trial_stress.copy_from_slice(&core.trial_stress);
         let s = core.history.trial();
         for (p, &i) in self.supports.iter().zip(&self.mesh_points) {

@@ -130,9 +130,8 @@ mod tests {
     use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymmetricOrdering};
     use tttz_numerics::sparse::Triplets;
 
-    /// faer's symbolic factor of the mesh's stiffness pattern (3 x 3 blocks per node pair).
-    fn symbolic_entries(g: &Geometry) -> f64 {
-        let mesh = Mesh::new(g);
+    /// The mesh's stiffness pattern (3 x 3 blocks per node pair).
+    fn pattern(mesh: &Mesh) -> tttz_numerics::sparse::Csc {
         let n = 3 * mesh.nodes.len();
         let mut k = Triplets::new(n);
         for e in &mesh.elements {
@@ -144,8 +143,47 @@ mod tests {
                 }
             }
         }
-        let a = k.build().unwrap();
-        factorize_symbolic_cholesky(a.symbolic(), faer::Side::Lower, SymmetricOrdering::Amd, Default::default()).unwrap().len_val() as f64
+        k.build().unwrap()
+    }
+
+    /// Entries of faer's symbolic factor of `a` under `order` (`order[new] = old`), or
+    /// approximate minimum degree.
+    fn symbolic(a: &tttz_numerics::sparse::Csc, order: Option<&[usize]>) -> f64 {
+        let inverse: Vec<usize>;
+        let ordering = match order {
+            Some(fwd) => {
+                let mut inv = vec![0; fwd.len()];
+                fwd.iter().enumerate().for_each(|(new, &old)| inv[old] = new);
+                inverse = inv;
+                SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(fwd, &inverse, fwd.len()))
+            }
+            None => SymmetricOrdering::Amd,
+        };
+        factorize_symbolic_cholesky(a.symbolic(), faer::Side::Lower, ordering, Default::default()).unwrap().len_val() as f64
+    }
+
+    fn symbolic_entries(g: &Geometry) -> f64 {
+        symbolic(&pattern(&Mesh::new(g)), None)
+    }
+
+    /// The orderings on the paper-size section (`TTTZ_ELEMENT_X`, m along x: 0.2 is the
+    /// paper-size mesh, 1.0 a fifth of it) against the estimates: minimum degree 2.77e9,
+    /// nested dissection 2.58e9, along the track 2.13e9 entries at 0.2 m (measured; 25 s, 6 GB).
+    /// Run: `TTTZ_ELEMENT_X=0.2 cargo test --release -p soil-node --lib orderings_of_the_paper_size_section -- --ignored --nocapture`.
+    #[test]
+    #[ignore = "a measurement: minutes and gigabytes at the paper's size"]
+    fn orderings_of_the_paper_size_section() {
+        let element_x: f64 = std::env::var("TTTZ_ELEMENT_X").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
+        let g = Geometry { x_min: -10.0, x_max: 50.0, element_x, elements_across: 18, layer_elements: [4, 6, 6], ground_depth: 8.0, ground_elements: 16, ground_side_elements: 6, ..Default::default() };
+        let mesh = Mesh::new(&g);
+        let a = pattern(&mesh);
+        let coordinates: Vec<[f64; 3]> = (0..a.nrows()).map(|i| mesh.nodes[i / 3]).collect();
+        let nd = tttz_numerics::sparse::ordering::nested_dissection(&a, &coordinates);
+        let counts = g.counts();
+        for (name, order, ordering) in [("minimum degree", None, Ordering::MinimumDegree), ("nested dissection", Some(nd), Ordering::NestedDissection), ("along the track", Some(mesh.along_track_order()), Ordering::AlongTrack)] {
+            let (actual, estimate) = (symbolic(&a, order.as_deref()), factor_entries(&counts, ordering));
+            println!("{} DOFs, {name}: {actual:.3e} factor entries (estimated {estimate:.3e})", a.nrows());
+        }
     }
 
     #[test]
@@ -165,49 +203,5 @@ mod tests {
         s.geometry.elements_across = 100_000;
         let e = SizeEstimate::new(&s, 500);
         assert!(e.dofs > 1e7 && e.memory_bytes > 1e13, "{e:?}");
-    }
-}
-
-#[cfg(test)]
-mod experiment {
-    use crate::continuum::mesh::{Geometry, Mesh};
-    use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymmetricOrdering};
-    use tttz_numerics::sparse::Triplets;
-
-    #[test]
-    #[ignore]
-    fn orderings_at_paper_size() {
-        let ex: f64 = std::env::var("EX").ok().and_then(|v| v.parse().ok()).unwrap_or(0.2);
-        let g = Geometry { x_min: -10.0, x_max: 50.0, element_x: ex, elements_across: 18, layer_elements: [4, 6, 6], ground_depth: 8.0, ground_elements: 16, ground_side_elements: 6, ..Default::default() };
-        let mesh = Mesh::new(&g);
-        let n = 3 * mesh.nodes.len();
-        let mut k = Triplets::new(n);
-        for e in &mesh.elements {
-            for &a in e {
-                for &b in e {
-                    if a >= b {
-                        for (i, j) in (0..3).flat_map(|i| (0..3).map(move |j| (i, j))) {
-                            k.add(3 * a + i, 3 * b + j, 1.0);
-                            if a != b { k.add(3 * b + j, 3 * a + i, 1.0); }
-                        }
-                    }
-                }
-            }
-        }
-        let a = k.build().unwrap();
-        println!("n {n}, nnz(A) {}", a.symbolic().row_idx().len());
-        let t = std::time::Instant::now();
-        let amd = factorize_symbolic_cholesky(a.symbolic(), faer::Side::Lower, SymmetricOrdering::Amd, Default::default()).unwrap().len_val();
-        println!("amd {amd:.3e} in {:.1} s", t.elapsed().as_secs_f64());
-        let coordinates: Vec<[f64; 3]> = (0..n).map(|i| mesh.nodes[i / 3]).collect();
-        let t = std::time::Instant::now();
-        let nd = tttz_numerics::sparse::ordering::nested_dissection(&a, &coordinates);
-        let mut inv = vec![0; n];
-        for (new, &old) in nd.iter().enumerate() { inv[old] = new; }
-        let s = factorize_symbolic_cholesky(a.symbolic(), faer::Side::Lower, SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&nd, &inv, n)), Default::default()).unwrap().len_val();
-        println!("nd {s:.3e} in {:.1} s", t.elapsed().as_secs_f64());
-        let ident: Vec<usize> = (0..n).collect();
-        let s = factorize_symbolic_cholesky(a.symbolic(), faer::Side::Lower, SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&ident, &ident, n)), Default::default()).unwrap().len_val();
-        println!("natural {s:.3e}");
     }
 }

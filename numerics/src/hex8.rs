@@ -78,35 +78,55 @@ pub fn strain_matrix(x: &[[f64; 3]; 8], p: [f64; 3]) -> ([[f64; 24]; 6], f64) {
 
 const G: f64 = 0.577_350_269_189_625_8;
 
+/// The 2x2x2 Gauss points in natural coordinates, in the order [`stiffness_graded`] takes their
+/// elasticity matrices (ξ fastest, then η, then ζ); each weighs 1.
+pub const GAUSS_POINTS: [[f64; 3]; 8] = [[-G, -G, -G], [G, -G, -G], [-G, G, -G], [G, G, -G], [-G, -G, G], [G, -G, G], [-G, G, G], [G, G, G]];
+
+/// The physical coordinates of a natural point `p` of the element with nodes `x`.
+pub fn point(x: &[[f64; 3]; 8], p: [f64; 3]) -> [f64; 3] {
+    let mut out = [0.0; 3];
+    for (a, n) in NODES.iter().enumerate() {
+        let shape = 0.125 * (1.0 + n[0] * p[0]) * (1.0 + n[1] * p[1]) * (1.0 + n[2] * p[2]);
+        for k in 0..3 {
+            out[k] += shape * x[a][k];
+        }
+    }
+    out
+}
+
 /// Element stiffness (24x24) and volume.
 pub fn stiffness(x: &[[f64; 3]; 8], d: &[[f64; 6]; 6]) -> (Box<[[f64; 24]; 24]>, f64) {
+    let (k, dets) = stiffness_graded(x, &[*d; 8]);
+    (k, dets.iter().sum())
+}
+
+/// Element stiffness (24x24) with a material of its own at each Gauss point
+/// ([`GAUSS_POINTS`]' order), and the Jacobian determinants there (each point's volume).
+pub fn stiffness_graded(x: &[[f64; 3]; 8], d: &[[[f64; 6]; 6]; 8]) -> (Box<[[f64; 24]; 24]>, [f64; 8]) {
     let mut k = Box::new([[0.0; 24]; 24]);
-    let mut volume = 0.0;
-    for gz in [-G, G] {
-        for gy in [-G, G] {
-            for gx in [-G, G] {
-                let (b, det) = strain_matrix(x, [gx, gy, gz]);
-                volume += det;
-                // DB
-                let mut db = [[0.0; 24]; 6];
+    let mut dets = [0.0; 8];
+    for (g, p) in GAUSS_POINTS.iter().enumerate() {
+        let (b, det) = strain_matrix(x, *p);
+        dets[g] = det;
+        let d = &d[g];
+        // DB
+        let mut db = [[0.0; 24]; 6];
+        for i in 0..6 {
+            for c in 0..24 {
+                db[i][c] = (0..6).map(|m| d[i][m] * b[m][c]).sum();
+            }
+        }
+        for r in 0..24 {
+            for c in 0..24 {
+                let mut s = 0.0;
                 for i in 0..6 {
-                    for c in 0..24 {
-                        db[i][c] = (0..6).map(|m| d[i][m] * b[m][c]).sum();
-                    }
+                    s += b[i][r] * db[i][c];
                 }
-                for r in 0..24 {
-                    for c in 0..24 {
-                        let mut s = 0.0;
-                        for i in 0..6 {
-                            s += b[i][r] * db[i][c];
-                        }
-                        k[r][c] += s * det;
-                    }
-                }
+                k[r][c] += s * det;
             }
         }
     }
-    (k, volume)
+    (k, dets)
 }
 
 /// Von Mises equivalent of a stress `[σxx, σyy, σzz, τxy, τyz, τzx]`: the paper's dynamic
@@ -163,5 +183,33 @@ mod tests {
         let s = deviator_stress(&[0.0, 0.0, 5e4, 0.0, 0.0, 0.0]);
         assert!((s - 5e4).abs() < 1e-9);
         assert!(d[0][0] > d[0][1]);
+    }
+
+    #[test]
+    fn graded_stiffness_weighs_each_gauss_point_material_by_its_volume() {
+        let x = [[0.0, 0.0, 0.0], [1.2, 0.1, 0.0], [1.1, 1.0, 0.1], [0.0, 0.9, 0.0], [0.1, 0.0, 1.0], [1.0, 0.0, 1.1], [1.2, 1.1, 1.0], [0.0, 1.0, 0.9]];
+        // One material everywhere: the plain element.
+        let d = elasticity(3e7, 0.3);
+        let (k1, v1) = stiffness(&x, &d);
+        let (k8, dets) = stiffness_graded(&x, &[d; 8]);
+        assert!((dets.iter().sum::<f64>() - v1).abs() < 1e-14);
+        assert!(k1.iter().flatten().zip(k8.iter().flatten()).all(|(a, b)| a == b));
+        // Lower Gauss points soft, upper stiff: a uniform strain's energy is the volume-weighted
+        // mean of the two materials' energy densities (the patch test's strain is exact).
+        let (soft, stiff) = (elasticity(1e7, 0.3), elasticity(8e7, 0.25));
+        let ds: [[[f64; 6]; 6]; 8] = std::array::from_fn(|g| if GAUSS_POINTS[g][2] < 0.0 { soft } else { stiff });
+        let (k, dets) = stiffness_graded(&x, &ds);
+        let eps = [1e-3, -2e-4, 5e-4, 0.0, 0.0, 0.0];
+        let u: Vec<f64> = (0..24).map(|i| eps[i % 3] * x[i / 3][i % 3]).collect();
+        let energy: f64 = (0..24).map(|r| u[r] * (0..24).map(|c| k[r][c] * u[c]).sum::<f64>()).sum();
+        let density = |d: &[[f64; 6]; 6]| (0..6).map(|i| eps[i] * (0..6).map(|j| d[i][j] * eps[j]).sum::<f64>()).sum::<f64>();
+        let expected: f64 = (0..8).map(|g| dets[g] * density(&ds[g])).sum();
+        assert!((energy - expected).abs() < 1e-10 * expected, "{energy} vs {expected}");
+        // The Gauss points' physical coordinates: a brick's are at (1 ± 1/√3)/2 of each side.
+        let b = brick(2.0, 1.0, 4.0);
+        let p = point(&b, GAUSS_POINTS[7]);
+        let g = (1.0 + G) / 2.0;
+        assert!((p[0] - 2.0 * g).abs() < 1e-12 && (p[1] - g).abs() < 1e-12 && (p[2] - 4.0 * g).abs() < 1e-12, "{p:?}");
+        assert_eq!(point(&b, [0.0; 3]), [1.0, 0.5, 2.0]);
     }
 }

@@ -34,7 +34,7 @@ fn report_err(e: tttz_report::ReportError) -> RunError {
 }
 
 /// A CSV file as its header and rows of numbers.
-fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), RunError> {
+pub(crate) fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), RunError> {
     let bad = |why: String| RunError::malformed(path, why);
     let mut r = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
     let header = r.headers().map_err(|e| bad(e.to_string()))?.iter().map(str::to_string).collect();

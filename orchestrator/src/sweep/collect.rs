@@ -190,6 +190,9 @@ pub fn collect(dir: &Path) -> Result<SweepTable, RunError> {
     let json: Vec<BTreeMap<&str, &Value>> = t.rows.iter().map(|r| t.columns.iter().map(String::as_str).zip(r).collect()).collect();
     crate::results::write_atomic(&dir.join("table.json"), serde_json::to_string_pretty(&json).expect("serialises").as_bytes())?;
     report(dir, &t)?;
+    if let Some(path) = super::convergence::write(dir)? {
+        tracing::info!(path = %path.display(), "mesh convergence table written");
+    }
     Ok(t)
 }
 

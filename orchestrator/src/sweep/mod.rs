@@ -12,6 +12,7 @@
 //! | `points/NNNN/` | one point: `scenario.toml` (written first: it runs alone), its run's or study's files, `point.json` when it has finished (status, exit status, wall time), `log.txt` (its output, local pool) |
 //! | `table.csv`, `table.json` | one row per point: axes, status, outputs |
 //! | `report/index.html`, `report/*.png` | each output against each axis |
+//! | `convergence.csv`, `convergence.md` | a sweep over `soil.geometry.element_x`: the mesh convergence table ([`convergence`]) |
 //! | `slurm.sh` | the job-array script (`--slurm`) |
 //!
 //! Before anything runs, every point's scenario is checked ([`crate::check`]); an error names
@@ -20,6 +21,7 @@
 //! resumes an interrupted study).
 
 pub mod collect;
+pub mod convergence;
 pub mod pool;
 pub mod slurm;
 pub mod spec;

@@ -7,7 +7,10 @@
 //! (paper section 2, Fig. 2; Table A.4) are assigned by element centroid: abutment for x below
 //! `abutment_end`, the graded-gravel wedge (an inverted trapezoid: from `wedge_start` at the
 //! embankment base to `wedge_end` under the surface layer), surface layer, bottom layer of the
-//! subgrade bed, subgrade body, and the subsoil below the embankment.
+//! subgrade bed, subgrade body, and the subsoil below the embankment. The wedge's sloped face
+//! cuts through elements, so by centroid it is a staircase of elements; with
+//! [`MaterialAssignment::GaussPoints`] the stiffness and mass take each Gauss point's material
+//! (the element's zone, its Li-Selig layer, stays its centroid's).
 
 use serde::{Deserialize, Serialize};
 use tttz_node::{section, SolverError};
@@ -68,6 +71,23 @@ pub struct Geometry {
     /// surface layer (paper: transition subgrade from x = 3 to 23 m).
     pub wedge_start: f64,
     pub wedge_end: f64,
+    /// Where the materials are sampled (default: each element's centroid).
+    pub material_assignment: MaterialAssignment,
+}
+
+/// How an element takes its material from the zones it overlaps.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MaterialAssignment {
+    /// The zone of the element's centroid, for the whole element: a sloped zone boundary is a
+    /// staircase of whole elements.
+    #[default]
+    Centroid,
+    /// The zone of each of its 2x2x2 Gauss points for the stiffness and the mass, so an element
+    /// the wedge's face cuts is partly gravel (graded in eighths); the stress operator takes the
+    /// volume-weighted mean elasticity. Only the stiffness sees the finer boundary: the element's
+    /// Li-Selig layer is still its centroid's.
+    GaussPoints,
 }
 
 impl Default for Geometry {
@@ -88,6 +108,7 @@ impl Default for Geometry {
             abutment_end: 0.0,
             wedge_start: 3.0,
             wedge_end: 23.0,
+            material_assignment: MaterialAssignment::Centroid,
         }
     }
 }

@@ -1,6 +1,8 @@
 //! The soil's mass, stiffness and damping: 8-node hexahedra of the zones' materials (lumped
 //! mass, Rayleigh damping), the element stress operators `D B` at the centroids (Eq. 9's
-//! stresses), and the absorbing boundaries ([`super::absorbing_boundary`]).
+//! stresses), and the absorbing boundaries ([`super::absorbing_boundary`]). An element's
+//! material is its centroid's zone's, or, with `material_assignment = "gauss-points"`, each
+//! Gauss point's own ([`super::mesh::MaterialAssignment`]).
 
 use tttz_node::SolverError;
 use tttz_numerics::hex8;

@@ -9,8 +9,17 @@
 //! Should a run's files outlive all its processes anyway (every process of a run, its reaper
 //! included, names the run id on its command line), the next run removes them:
 //! [`remove_orphaned_runs`].
+//!
+//! iceoryx2's own directories (`/tmp/iceoryx2`, its `nodes` and `services`) are shared by all
+//! runs. Every process that creates an iceoryx2 node holds them ([`hold_shared_dirs`], a shared
+//! `flock` on `/tmp/iceoryx2`, from [`crate::link::create_node`]) until it ends; at its end it
+//! gives its hold up and removes them if they are empty and nobody else holds them
+//! ([`release_and_remove_shared_dirs`]), so the last process of the last run leaves nothing.
 
+use std::fs::File;
+use std::os::unix::fs::MetadataExt;
 use std::path::Path;
+use std::sync::Mutex;
 
 use crate::RunId;
 
@@ -77,6 +86,65 @@ fn live_command_lines() -> Vec<Vec<String>> {
         .collect()
 }
 
+/// This process's hold on the shared directories.
+static HOLD: Mutex<Option<File>> = Mutex::new(None);
+
+/// Whether `file` is still the directory at `path` (it may have been removed and made anew
+/// between opening and locking it).
+fn is_current(file: &File, path: &Path) -> bool {
+    match (file.metadata(), std::fs::metadata(path)) {
+        (Ok(a), Ok(b)) => a.ino() == b.ino() && a.dev() == b.dev(),
+        _ => false,
+    }
+}
+
+/// A shared lock on the directory `root` (made if missing) that is still the one at `root`.
+fn hold_at(root: &Path) -> Option<File> {
+    for _ in 0..20 {
+        std::fs::create_dir_all(root).ok()?;
+        let dir = File::open(root).ok()?;
+        dir.lock_shared().ok()?;
+        if is_current(&dir, root) {
+            return Some(dir);
+        }
+    }
+    None
+}
+
+/// Remove the empty directories under `root` and `root` itself, if nobody holds it.
+fn remove_unheld_at(root: &Path) -> bool {
+    let Ok(dir) = File::open(root) else { return false };
+    if dir.try_lock().is_err() || !is_current(&dir, root) {
+        return false;
+    }
+    if let Ok(entries) = std::fs::read_dir(root) {
+        for entry in entries.flatten() {
+            if entry.file_type().map(|t| t.is_dir()).unwrap_or(false) {
+                // Fails, and keeps it, unless empty.
+                let _ = std::fs::remove_dir(entry.path());
+            }
+        }
+    }
+    std::fs::remove_dir(root).is_ok()
+}
+
+/// Hold the shared iceoryx2 directories for the rest of this process (idempotent); best
+/// effort: a failure only means they may be removed under a later run's nose, which then
+/// makes them again.
+pub fn hold_shared_dirs() {
+    let mut hold = HOLD.lock().unwrap_or_else(|e| e.into_inner());
+    if hold.is_none() {
+        *hold = hold_at(Path::new(ROOT_DIR));
+    }
+}
+
+/// At the end of a process: give its hold up and remove the shared directories if they are
+/// empty and no other process holds them. Returns whether they were removed.
+pub fn release_and_remove_shared_dirs() -> bool {
+    HOLD.lock().unwrap_or_else(|e| e.into_inner()).take();
+    remove_unheld_at(Path::new(ROOT_DIR))
+}
+
 fn collect(dir: &Path, prefix: &str, recurse: bool, found: &mut Vec<std::path::PathBuf>) {
     let Ok(entries) = std::fs::read_dir(dir) else { return };
     for entry in entries.flatten() {
@@ -120,6 +188,43 @@ fn remove_in(dir: &Path, prefix: &str, recurse: bool) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A held root stays (also when another holder gives up), an empty unheld one goes with its
+    /// empty subdirectories, and a subdirectory with a file keeps the root.
+    #[test]
+    fn shared_dirs_go_only_when_empty_and_unheld() {
+        let root = std::env::temp_dir().join(format!("tttz-shared-dirs-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let a = hold_at(&root).unwrap();
+        let b = hold_at(&root).unwrap();
+        std::fs::create_dir_all(root.join("nodes")).unwrap();
+        std::fs::create_dir_all(root.join("services")).unwrap();
+        drop(a);
+        assert!(!remove_unheld_at(&root), "b still holds it");
+        assert!(root.join("nodes").is_dir());
+        drop(b);
+        // A process another test forks holds a copy of the lock until it execs: try again.
+        let retry = |done: &dyn Fn() -> bool| {
+            for _ in 0..200 {
+                remove_unheld_at(&root);
+                if done() {
+                    return true;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
+            false
+        };
+        std::fs::write(root.join("services").join("x"), b"").unwrap();
+        assert!(retry(&|| !root.join("nodes").exists()), "unheld: the empty nodes/ goes");
+        assert!(root.join("services").join("x").exists() && root.exists(), "a file is left: services/ and the root stay");
+        std::fs::remove_file(root.join("services").join("x")).unwrap();
+        assert!(retry(&|| !root.exists()));
+        // A hold on a root removed and made anew is no hold: hold_at makes and locks the new one.
+        let c = hold_at(&root).unwrap();
+        assert!(is_current(&c, &root));
+        drop(c);
+        assert!(retry(&|| !root.exists()));
+    }
 
     /// Files of a run no process names, older than the margin, go; those of a run a live
     /// process names, and fresh ones, stay.

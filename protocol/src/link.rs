@@ -307,6 +307,8 @@ fn wait(role: Role, listener: &Listener<Ipc>, timeout: Duration, what: &'static 
 /// own signal handlers: the orchestrator owns termination.
 pub fn create_node(run: &RunId, role: Option<Role>) -> Result<Node<Ipc>, ProtocolError> {
     let name = format!("tttz-{}", role.map(Role::as_str).unwrap_or("orchestrator"));
+    // The shared directories stay while this process may use them (crate::cleanup).
+    crate::cleanup::hold_shared_dirs();
     NodeBuilder::new()
         .name(&NodeName::new(&name).expect("valid node name"))
         .config(&run.iceoryx2_config())

@@ -135,6 +135,21 @@ pub fn hold_shared_dirs() {
     let mut hold = HOLD.lock().unwrap_or_else(|e| e.into_inner());
     if hold.is_none() {
         *hold = hold_at(Path::new(ROOT_DIR));
+        static AT_EXIT: std::sync::Once = std::sync::Once::new();
+        // Also for processes that never call release_and_remove_shared_dirs (test binaries).
+        // SAFETY: registers a plain function; it only touches this module's state.
+        AT_EXIT.call_once(|| unsafe {
+            libc::atexit(release_at_exit);
+        });
+    }
+}
+
+extern "C" fn release_at_exit() {
+    // Never block or unwind in exit: skip if another thread holds the lock.
+    if let Ok(mut hold) = HOLD.try_lock() {
+        hold.take();
+        drop(hold);
+        let _ = std::panic::catch_unwind(|| remove_unheld_at(Path::new(ROOT_DIR)));
     }
 }
 

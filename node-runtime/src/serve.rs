@@ -34,7 +34,6 @@ fn watch_orchestrator(run: RunId, program: String) -> i32 {
         if orchestrator_gone(parent) {
             eprintln!("{program}: the orchestrator is gone or asked to stop; removing the run's shared-memory files");
             tttz_protocol::cleanup::remove_run_files(&run);
-            tttz_protocol::cleanup::release_and_remove_shared_dirs();
             std::process::exit(1);
         }
     });
@@ -79,7 +78,7 @@ pub fn run_node(default_role: Role, program: &str, factory: Factory) -> ExitCode
     let args = NodeArgs::parse();
     init_tracing();
     let role = args.role.unwrap_or(default_role);
-    let code = match RunId::new(args.run_id.clone())
+    match RunId::new(args.run_id.clone())
         .map_err(NodeError::from)
         .and_then(|run| serve(&run, role, program, factory, PROTOCOL_VERSION))
     {
@@ -88,10 +87,7 @@ pub fn run_node(default_role: Role, program: &str, factory: Factory) -> ExitCode
             eprintln!("{program} ({role} node): error: {e}");
             ExitCode::FAILURE
         }
-    };
-    // The last process of the last run removes iceoryx2's shared directories.
-    tttz_protocol::cleanup::release_and_remove_shared_dirs();
-    code
+    }
 }
 
 fn init_tracing() {

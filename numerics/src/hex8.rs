@@ -94,6 +94,11 @@ pub fn point(x: &[[f64; 3]; 8], p: [f64; 3]) -> [f64; 3] {
     out
 }
 
+/// Element volume, m³ (the Gauss points' Jacobian determinants; exact for the trilinear map).
+pub fn volume(x: &[[f64; 3]; 8]) -> f64 {
+    GAUSS_POINTS.iter().map(|&p| strain_matrix(x, p).1).sum()
+}
+
 /// Element stiffness (24x24) and volume.
 pub fn stiffness(x: &[[f64; 3]; 8], d: &[[f64; 6]; 6]) -> (Box<[[f64; 24]; 24]>, f64) {
     let (k, dets) = stiffness_graded(x, &[*d; 8]);
@@ -192,7 +197,7 @@ mod tests {
         let d = elasticity(3e7, 0.3);
         let (k1, v1) = stiffness(&x, &d);
         let (k8, dets) = stiffness_graded(&x, &[d; 8]);
-        assert!((dets.iter().sum::<f64>() - v1).abs() < 1e-14);
+        assert!((dets.iter().sum::<f64>() - v1).abs() < 1e-14 && (volume(&x) - v1).abs() < 1e-14);
         assert!(k1.iter().flatten().zip(k8.iter().flatten()).all(|(a, b)| a == b));
         // Lower Gauss points soft, upper stiff: a uniform strain's energy is the volume-weighted
         // mean of the two materials' energy densities (the patch test's strain is exact).

@@ -189,15 +189,7 @@ fn main() -> ExitCode {
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr())).init();
     let cli = Cli::parse();
-    let code = dispatch(cli.command.unwrap_or(Cmd::Run { file: None, out: None, duration: None, passage: false }));
-    // The last process of the last run removes iceoryx2's shared directories (its nodes have
-    // ended by now; a reaper or sweep without nodes of its own holds none).
-    tttz_protocol::cleanup::release_and_remove_shared_dirs();
-    code
-}
-
-fn dispatch(command: Cmd) -> ExitCode {
-    match command {
+    match cli.command.unwrap_or(Cmd::Run { file: None, out: None, duration: None, passage: false }) {
         Cmd::Report { dir } => match orchestrator::report::report(&dir) {
             Ok(files) => {
                 orchestrator::say!("report: {} files in {}", files.len(), dir.display());

@@ -353,6 +353,7 @@ fn spawn_reaper(run: &RunId) -> Option<Child> {
 pub fn reap(run: &RunId) {
     let _ = std::io::copy(&mut std::io::stdin().lock(), &mut std::io::sink());
     cleanup::remove_run_files(run);
+    // It makes no iceoryx2 node, so it holds nothing and has no exit hook of its own.
     cleanup::release_and_remove_shared_dirs();
 }
 

@@ -14,7 +14,8 @@
 //! runs. Every process that creates an iceoryx2 node holds them ([`hold_shared_dirs`], a shared
 //! `flock` on `/tmp/iceoryx2`, from [`crate::link::create_node`]) until it ends; at its end it
 //! gives its hold up and removes them if they are empty and nobody else holds them
-//! ([`release_and_remove_shared_dirs`]), so the last process of the last run leaves nothing.
+//! ([`release_and_remove_shared_dirs`], run at exit), so the last process of the last run
+//! leaves nothing.
 
 use std::fs::File;
 use std::os::unix::fs::MetadataExt;
@@ -136,7 +137,8 @@ pub fn hold_shared_dirs() {
     if hold.is_none() {
         *hold = hold_at(Path::new(ROOT_DIR));
         static AT_EXIT: std::sync::Once = std::sync::Once::new();
-        // Also for processes that never call release_and_remove_shared_dirs (test binaries).
+        // Every process that holds releases at its end, however it ends normally (a return
+        // from main, `process::exit`), test binaries too.
         // SAFETY: registers a plain function; it only touches this module's state.
         AT_EXIT.call_once(|| unsafe {
             libc::atexit(release_at_exit);
@@ -145,18 +147,19 @@ pub fn hold_shared_dirs() {
 }
 
 extern "C" fn release_at_exit() {
-    // Never block or unwind in exit: skip if another thread holds the lock.
-    if let Ok(mut hold) = HOLD.try_lock() {
-        hold.take();
-        drop(hold);
-        let _ = std::panic::catch_unwind(|| remove_unheld_at(Path::new(ROOT_DIR)));
-    }
+    let _ = std::panic::catch_unwind(release_and_remove_shared_dirs);
 }
 
-/// At the end of a process: give its hold up and remove the shared directories if they are
-/// empty and no other process holds them. Returns whether they were removed.
+/// At the end of a process (registered with `atexit` by [`hold_shared_dirs`]; a process that
+/// holds nothing, such as the reaper, calls it itself): give its hold up and remove the shared
+/// directories if they are empty and no other process holds them. Returns whether they were
+/// removed. Never blocks: if another thread is taking the hold just then, it does nothing.
 pub fn release_and_remove_shared_dirs() -> bool {
-    HOLD.lock().unwrap_or_else(|e| e.into_inner()).take();
+    match HOLD.try_lock() {
+        Ok(mut hold) => drop(hold.take()),
+        Err(std::sync::TryLockError::Poisoned(e)) => drop(e.into_inner().take()),
+        Err(std::sync::TryLockError::WouldBlock) => return false,
+    }
     remove_unheld_at(Path::new(ROOT_DIR))
 }
 

@@ -88,7 +88,7 @@ fn interpolate_log(points: &[(f64, f64)], x: f64) -> Option<f64> {
 
 /// Celik et al.'s representative cell size `h = (V / N_elements)^(1/3)`, m.
 pub fn representative_size(mesh: &Mesh) -> f64 {
-    let volume: f64 = (0..mesh.elements.len()).map(|e| tttz_numerics::hex8::GAUSS_POINTS.iter().map(|&p| tttz_numerics::hex8::strain_matrix(&mesh.element_coordinates(e), p).1).sum::<f64>()).sum();
+    let volume: f64 = (0..mesh.elements.len()).map(|e| tttz_numerics::hex8::volume(&mesh.element_coordinates(e))).sum();
     (volume / mesh.elements.len() as f64).cbrt()
 }
 

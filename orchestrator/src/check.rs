@@ -195,6 +195,9 @@ fn check_study(scenario: &Scenario, nodes: &[NodeCheck]) -> Result<(), ScenarioE
     if st.tqi_x[0] < t0 - 1e-9 || st.tqi_x[1] > t1 + 1e-9 {
         return Err(err("study.tqi_x", format!("{:?} m must lie on the track (its support points run from x = {t0:.2} to {t1:.2} m)", st.tqi_x)));
     }
+    if !(x0..x1).contains(&st.bending_secant_from) {
+        return Err(err("study.bending_secant_from", format!("{} m lies outside the soil model's surface ({x0:.2} to {x1:.2} m)", st.bending_secant_from)));
+    }
     if st.bending_chord > x1 - x0 {
         return Err(err("study.bending_chord", format!("{} m is longer than the soil model's surface ({:.2} m)", st.bending_chord, x1 - x0)));
     }

@@ -50,6 +50,9 @@ pub enum RunError {
     /// A point of a sweep refused by its check: the axis value (or the point) it concerns.
     #[error("sweep {what}: {source}")]
     SweepPoint { what: String, #[source] source: Box<RunError> },
+    /// A calibration's parameter or target refused: what it concerns (`parameter `key` = v`).
+    #[error("calibration {what}: {source}")]
+    Calibration { what: String, #[source] source: Box<RunError> },
     /// A node (in this process) failed.
     #[error("{role} node: {source}")]
     Solver { role: Role, #[source] source: tttz_node::SolverError },
@@ -75,7 +78,7 @@ impl RunError {
     pub fn is_scenario_error(&self) -> bool {
         match self {
             RunError::Scenario(_) | RunError::NodeInvalid { .. } => true,
-            RunError::SweepPoint { source, .. } => source.is_scenario_error(),
+            RunError::SweepPoint { source, .. } | RunError::Calibration { source, .. } => source.is_scenario_error(),
             RunError::Solver { source, .. } => source.is_scenario_error(),
             _ => false,
         }

@@ -26,10 +26,17 @@ pub struct JumpRecord {
     pub layer_shares_b: BTreeMap<String, f64>,
     pub bending_angle_permille: f64,
     pub bending_angle_x_m: f64,
+    /// The bending angle as the secant from `study.bending_secant_from` (the bridge's end,
+    /// where the settlement starts) to the centre line's largest settlement, per mille: the
+    /// paper's 0.267 per mille is its S at A over 20.5 m, a secant, not a slab-length chord.
+    pub bending_angle_secant_permille: f64,
     /// TQI (Eq. 20) of each rail's irregularity (initial plus settlement-induced) after the
     /// step, over `study.tqi_x`, mm.
     pub tqi_left_mm: f64,
     pub tqi_right_mm: f64,
+    /// TQI of the settlement-induced rail deformation alone (the paper's I_a, L654-656), mm.
+    pub tqi_settlement_left_mm: f64,
+    pub tqi_settlement_right_mm: f64,
     /// Support points without contact after the step, the largest gap, mm, and how many of them
     /// the next passage runs without support (gap above `study.void_closure_gap`); the Newton
     /// iterations of the static contact.

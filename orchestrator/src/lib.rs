@@ -6,6 +6,7 @@
 //! [`run`] strings them together; [`subsystem`] is the seam that lets the same master drive
 //! nodes in other processes or in this one.
 
+pub mod calibrate;
 pub mod check;
 pub mod coupling;
 pub mod depth_profiles;

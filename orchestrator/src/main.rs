@@ -75,6 +75,17 @@ enum Cmd {
     DefaultSweep { name: Option<String> },
     /// List the built-in sweeps.
     Sweeps,
+    /// Fit parameters the scenario does not know (scenario keys within bounds) to observed
+    /// outputs, by the fast path (Li-Selig over a simulated study's stresses, verified by a
+    /// full study) or by full studies.
+    Calibrate {
+        /// Calibration file (TOML).
+        file: PathBuf,
+        /// The calibration's folder (default results/calibration-<id>); the same folder again
+        /// reuses its finished studies.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Check a scenario without running it: every node checks its section and estimates its
     /// size (DOFs, memory, setup time); nothing large is built.
     Check {
@@ -146,6 +157,30 @@ fn sweep(file: &std::path::Path, out: Option<PathBuf>, jobs: Option<usize>, slur
         }
         Err(e) => {
             eprintln!("orchestrator: sweep {}: {e}", file.display());
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+/// `orchestrator calibrate FILE`.
+fn calibrate(file: &std::path::Path, out: Option<PathBuf>) -> ExitCode {
+    use orchestrator::calibrate::{run_calibration, Calibration, CalibrationOptions};
+    let c = match Calibration::from_file(file) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("orchestrator: {}: {e}", file.display());
+            return ExitCode::from(2);
+        }
+    };
+    match run_calibration(&c, &CalibrationOptions { out, progress: std::io::stderr().is_terminal() }) {
+        Ok(report) => {
+            for (key, v) in &report.calibrated {
+                orchestrator::say!("calibrated: {key} = {v:.6e}");
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("orchestrator: calibrate {}: {e}", file.display());
             ExitCode::from(e.exit_code())
         }
     }
@@ -280,6 +315,7 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
+        Cmd::Calibrate { file, out } => calibrate(&file, out),
         Cmd::Check { file } => {
             let scenario = match load(Some(&file)) {
                 Ok(s) => s,

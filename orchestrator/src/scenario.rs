@@ -95,6 +95,9 @@ pub struct StudySettings {
     pub tqi_x: [f64; 2],
     /// Chord of the bending angle, m (one CRTS III slab, 5.6 m; see tttz-analysis).
     pub bending_chord: f64,
+    /// Where the secant bending angle starts, x in m (the transition's start at the bridge's
+    /// end; JumpRecord `bending_angle_secant_permille`).
+    pub bending_secant_from: f64,
     /// Jump steps after which the study stops even if N_T is not reached.
     pub max_jump_steps: usize,
     /// A void under the track (the track at rest lifts off the settled soil) whose gap is
@@ -112,7 +115,7 @@ pub struct StudySettings {
 
 impl Default for StudySettings {
     fn default() -> Self {
-        StudySettings { point_a: 14.2, point_b: 31.7, tqi_x: [3.0, 23.0], bending_chord: tttz_analysis::bending_angle::DEFAULT_CHORD, max_jump_steps: 200, void_closure_gap: 1e-4, localisation: Default::default(), localisation_dx: 0.1 }
+        StudySettings { point_a: 14.2, point_b: 31.7, tqi_x: [3.0, 23.0], bending_chord: tttz_analysis::bending_angle::DEFAULT_CHORD, bending_secant_from: 3.0, max_jump_steps: 200, void_closure_gap: 1e-4, localisation: Default::default(), localisation_dx: 0.1 }
     }
 }
 
@@ -343,6 +346,9 @@ impl Scenario {
                     return Err(err("study.tqi_x", "must be [x_min, x_max] with x_max > x_min"));
                 }
                 positive("study.bending_chord", st.bending_chord)?;
+                if !st.bending_secant_from.is_finite() {
+                    return Err(err("study.bending_secant_from", "must be a finite x, m"));
+                }
                 st.localisation.validate().map_err(|r| err("study.localisation", r))?;
                 positive("study.localisation_dx", st.localisation_dx)?;
                 if !(st.void_closure_gap >= 0.0) {

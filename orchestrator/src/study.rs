@@ -434,30 +434,69 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
     }
 }
 
-fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &RestReport, initial: Option<&Irregularity>, outcome: &crate::run::RunOutcome, started: Instant) -> Result<JumpRecord, RunError> {
-    let st = &scenario.study;
-    let surface = Surface::new(&report.columns);
-    let total = |c: usize| report.settlement[c];
+/// The settlement quantities of a jump record from the surface columns' settlement (m) and its
+/// layers' parts: the centre line's largest settlement and where, S at A and B, the layers'
+/// shares there, the bending angle. The study and the calibration's replay
+/// ([`crate::calibrate::replay`]) both fill them here.
+pub(crate) fn settlement_fields(st: &crate::scenario::StudySettings, columns: &[[f64; 2]], settlement: &[f64], layers: &[String], layer_settlement: &[Vec<f64>], record: &mut JumpRecord) {
+    let surface = Surface::new(columns);
+    let total = |c: usize| settlement[c];
     let xs = surface.xs();
     let centre: Vec<f64> = xs.iter().map(|&x| surface.at(x, 0.0, &total)).collect();
     let (imax, smax) = centre.iter().enumerate().fold((0, f64::MIN), |a, (i, &v)| if v > a.1 { (i, v) } else { a });
     let shares = |x: f64| -> BTreeMap<String, f64> {
         let s = surface.at(x, 0.0, &total);
-        report
-            .layers
+        layers
             .iter()
             .enumerate()
             .map(|(l, name)| {
-                let v = surface.at(x, 0.0, &|c: usize| report.layer_settlement[c][l]);
+                let v = surface.at(x, 0.0, &|c: usize| layer_settlement[c][l]);
                 (name.clone(), if s > 0.0 { v / s } else { 0.0 })
             })
             .collect()
     };
     let bending = tttz_analysis::bending_angle(&xs, &centre, st.bending_chord);
+    record.max_settlement_mm = smax.max(0.0) * 1e3;
+    record.max_settlement_x_m = xs.get(imax).copied().unwrap_or(0.0);
+    record.settlement_a_mm = surface.at(st.point_a, 0.0, &total) * 1e3;
+    record.settlement_b_mm = surface.at(st.point_b, 0.0, &total) * 1e3;
+    record.layer_shares_a = shares(st.point_a);
+    record.layer_shares_b = shares(st.point_b);
+    record.bending_angle_permille = bending.as_ref().map_or(0.0, |b| b.angle * 1e3);
+    record.bending_angle_x_m = bending.as_ref().map_or(0.0, |b| b.x);
+    record.bending_angle_secant_permille = secant_bending_angle(&xs, &centre, st.bending_secant_from) * 1e3;
+}
+
+/// The secant from `x0` to the largest settlement beyond it: (S_max - S(x0)) / (x_max - x0),
+/// rad; 0 if the settlement does not grow beyond `x0`.
+pub(crate) fn secant_bending_angle(xs: &[f64], centre: &[f64], x0: f64) -> f64 {
+    let s0 = tttz_analysis::interpolate(xs, centre, x0);
+    let (x, s) = xs.iter().zip(centre).filter(|(x, _)| **x > x0).fold((x0, f64::MIN), |a, (&x, &s)| if s > a.1 { (x, s) } else { a });
+    if x > x0 && s > s0 {
+        (s - s0) / (x - x0)
+    } else {
+        0.0
+    }
+}
+
+/// The centre line's settlement (m) at the cross-sections of the surface columns: (x, S).
+pub(crate) fn centre_line(columns: &[[f64; 2]], settlement: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let surface = Surface::new(columns);
+    let xs = surface.xs();
+    let centre = xs.iter().map(|&x| surface.at(x, 0.0, &|c: usize| settlement[c])).collect();
+    (xs, centre)
+}
+
+fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &RestReport, initial: Option<&Irregularity>, outcome: &crate::run::RunOutcome, started: Instant) -> Result<JumpRecord, RunError> {
+    let st = &scenario.study;
     // TQI of the total irregularity after this step.
     let tqi = |r: usize| {
         let total: Vec<f64> = rest.rail_x.iter().zip(&rest.rails[r]).map(|(&x, &w)| 1e3 * (w + initial.map_or(0.0, |i| i.at(r, x)))).collect();
         tttz_analysis::tqi_over(&rest.rail_x, &total, st.tqi_x[0], st.tqi_x[1])
+    };
+    let tqi_settlement = |r: usize| {
+        let w: Vec<f64> = rest.rails[r].iter().map(|w| 1e3 * w).collect();
+        tttz_analysis::tqi_over(&rest.rail_x, &w, st.tqi_x[0], st.tqi_x[1])
     };
     let records = &outcome.records;
     let body: Vec<&tttz_protocol::Series> = series(records, Role::Vehicle).filter(|s| s.name.ends_with("_body_acc")).collect();
@@ -468,22 +507,16 @@ fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &Rest
     let sperling = |s: &[&tttz_protocol::Series], d: tttz_analysis::Direction| -> Vec<f64> { s.iter().map(|s| if dt_v > 0.0 { tttz_analysis::sperling_index(&s.values, dt_v, d) } else { 0.0 }).collect() };
     let max_of = |suffix: &str| series(records, Role::Vehicle).filter(|s| s.name.ends_with(suffix)).map(|s| tttz_analysis::max_abs(&s.values)).fold(0.0, f64::max);
     let summary = &outcome.summary;
-    Ok(JumpRecord {
+    let mut record = JumpRecord {
         step: k,
         cycles: report.cycles,
         total_cycles: report.total_cycles,
         threshold_exceeded: report.threshold_exceeded,
         max_increment_mm: report.max_increment * 1e3,
-        max_settlement_mm: smax.max(0.0) * 1e3,
-        max_settlement_x_m: xs.get(imax).copied().unwrap_or(0.0),
-        settlement_a_mm: surface.at(st.point_a, 0.0, &total) * 1e3,
-        settlement_b_mm: surface.at(st.point_b, 0.0, &total) * 1e3,
-        layer_shares_a: shares(st.point_a),
-        layer_shares_b: shares(st.point_b),
-        bending_angle_permille: bending.as_ref().map_or(0.0, |b| b.angle * 1e3),
-        bending_angle_x_m: bending.as_ref().map_or(0.0, |b| b.x),
         tqi_left_mm: tqi(0),
         tqi_right_mm: tqi(1),
+        tqi_settlement_left_mm: tqi_settlement(0),
+        tqi_settlement_right_mm: tqi_settlement(1),
         voids: rest.gaps.iter().filter(|&&g| g > 0.0).count(),
         max_gap_mm: rest.gaps.iter().cloned().fold(0.0, f64::max) * 1e3,
         open_voids: rest.gaps.iter().filter(|&&g| g > st.void_closure_gap).count(),
@@ -519,7 +552,10 @@ fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &Rest
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect(),
-    })
+        ..Default::default()
+    };
+    settlement_fields(st, &report.columns, &report.settlement, &report.layers, &report.layer_settlement, &mut record);
+    Ok(record)
 }
 
 /// The settlement-induced rail deformation in the vehicle's irregularity format, on an even
@@ -579,7 +615,7 @@ fn write_profiles(dir: &Path, k: usize, report: &SettleReport, rest: &RestReport
     write_atomic(&dir.join("settlement").join(format!("step-{k:03}-columns.csv")), text.as_bytes())?;
     let mut text = String::from("element,plastic_strain,deviator_stress_pa,peak_deviator_stress_pa\n");
     for (e, (eps, sd)) in report.strain.iter().zip(&report.stress).enumerate() {
-        text.push_str(&format!("{e},{eps:.9e},{sd:.6e},{:.6e}\n", report.peak_stress.get(e).copied().unwrap_or(0.0)));
+        text.push_str(&format!("{e},{eps:.9e},{sd:.9e},{:.6e}\n", report.peak_stress.get(e).copied().unwrap_or(0.0)));
     }
     write_atomic(&dir.join("settlement").join(format!("step-{k:03}-elements.csv")), text.as_bytes())?;
     let mut text = String::from("x_m,settlement_left_m,settlement_right_m,total_left_m,total_right_m\n");

@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 /// Li-Selig parameters of one material (paper Table A.5 gives a, b, m per layer).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LiSelig {
     /// Strain coefficient a, in percent (dimensionless strain = a/100 · ...).
     pub a_percent: f64,

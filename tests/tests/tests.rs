@@ -1,5 +1,6 @@
 //! Integration tests: the whole process graph, spawned from the built binaries.
 
+mod calibrate;
 mod check;
 mod coupling;
 mod faults;

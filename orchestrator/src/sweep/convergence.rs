@@ -76,7 +76,7 @@ pub fn richardson(h: [f64; 3], phi: [f64; 3]) -> Option<Richardson> {
 
 /// `y(x)` on the polyline through `points` (ascending x) in log-log where every value is
 /// positive, else linearly in log x; None outside.
-fn interpolate_log(points: &[(f64, f64)], x: f64) -> Option<f64> {
+pub(crate) fn interpolate_log(points: &[(f64, f64)], x: f64) -> Option<f64> {
     let i = points.windows(2).position(|w| w[0].0 <= x && x <= w[1].0)?;
     let ((x0, y0), (x1, y1)) = (points[i], points[i + 1]);
     if x1 == x0 {

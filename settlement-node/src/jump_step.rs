@@ -118,13 +118,41 @@ impl Accumulation {
         } else {
             // Invariant: `good` satisfies the threshold, `bad` does not.
             let (mut good, mut bad, mut evaluated) = (1u64, cap, 1u64);
+            // Under time hardening the columns' increments have a closed form in a few powers
+            // per column: the bisection runs on it, and the exact per-cell sum then confirms
+            // the boundary (the two differ by rounding only), so the step is the same.
+            let closed = (s.hardening == Hardening::Time).then(|| TimeHardeningColumns::new(models, stress, columns));
             while bad - good > 1 {
                 let mid = good + (bad - good) / 2;
-                evaluated = mid;
-                if max_increment(mid, &mut inc) <= s.threshold {
+                let within = match &closed {
+                    Some(c) => c.max_increment(self.cycles as f64, mid as f64) <= s.threshold,
+                    None => {
+                        evaluated = mid;
+                        max_increment(mid, &mut inc) <= s.threshold
+                    }
+                };
+                if within {
                     good = mid;
                 } else {
                     bad = mid;
+                }
+            }
+            if closed.is_some() {
+                // The exact sums at 1 and at `cap` are known to bracket the threshold; walk
+                // from the closed form's answer to the exact one (normally 0 steps each way).
+                evaluated = good;
+                while !(max_increment(good, &mut inc) <= s.threshold) {
+                    good -= 1;
+                    evaluated = good;
+                }
+                while good + 1 < cap {
+                    if max_increment(good + 1, &mut inc) <= s.threshold {
+                        good += 1;
+                        evaluated = good;
+                    } else {
+                        evaluated = good + 1;
+                        break;
+                    }
                 }
             }
             (good, evaluated, false)
@@ -138,10 +166,67 @@ impl Accumulation {
     }
 }
 
+/// Under time hardening, the settlement increment of column c for dn more cycles from N0 is
+/// Σ_g C[c][g] ((N0 + dn)^b_g − N0^b_g), with C[c][g] = Σ a/100 (σ_d/σ_s)^m h over the column's
+/// cells whose exponent is b_g (Eqs. 13a and 13c).
+struct TimeHardeningColumns {
+    exponents: Vec<f64>,
+    /// `coefficients[c * exponents.len() + g]`, m.
+    coefficients: Vec<f64>,
+}
+
+impl TimeHardeningColumns {
+    fn new(models: &[LiSelig], stress: &[f64], columns: &Columns) -> Self {
+        let mut exponents: Vec<f64> = Vec::new();
+        for m in models {
+            if !exponents.contains(&m.b) {
+                exponents.push(m.b);
+            }
+        }
+        let ng = exponents.len();
+        let mut coefficients = vec![0.0; columns.n_columns() * ng];
+        for c in 0..columns.n_columns() {
+            for &i in columns.cells_of(c) {
+                let g = exponents.iter().position(|&b| b == models[i].b).expect("listed");
+                coefficients[c * ng + g] += models[i].coefficient(stress[i]) * columns.cell_height(i);
+            }
+        }
+        TimeHardeningColumns { exponents, coefficients }
+    }
+
+    /// The largest column settlement increment, m, for `dn` cycles from `n0`.
+    fn max_increment(&self, n0: f64, dn: f64) -> f64 {
+        let powers: Vec<f64> = self.exponents.iter().map(|&b| crate::li_selig::power_difference(n0.max(0.0), dn, b)).collect();
+        self.coefficients.chunks(powers.len().max(1)).map(|c| c.iter().zip(&powers).map(|(a, p)| a * p).sum::<f64>()).fold(0.0, f64::max)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::layerwise::Cell;
+
+    /// The closed-form search under time hardening takes the step the exact per-cell bisection
+    /// takes: the largest ΔN whose exact largest column increment is within the threshold.
+    #[test]
+    fn time_hardening_search_takes_the_exact_step() {
+        let m = build(&LAYERS, 0.1, &[6e3, 8e3, 7.5e3]);
+        for (threshold, n0) in [(0.2e-3, 0u64), (0.05e-3, 37), (0.2e-3, 5_000), (1e-6, 100_000)] {
+            let s = JumpSettings { threshold, max_cycles_per_step: 500_000, total_cycles: 10_000_000, hardening: Hardening::Time };
+            let mut acc = Accumulation::new(m.cells.len());
+            acc.cycles = n0;
+            let before = acc.clone();
+            let step = acc.jump(&m.models, &m.stress, &m.columns, &s);
+            let exact = |dn: u64| {
+                let mut inc = vec![0.0; m.cells.len()];
+                before.increments(&m.models, &m.stress, Hardening::Time, dn, &mut inc);
+                m.columns.max_settlement(&inc)
+            };
+            assert!(!step.threshold_exceeded && exact(step.cycles) <= threshold, "{threshold} from {n0}: {step:?}");
+            assert!(step.cycles == 500_000 || exact(step.cycles + 1) > threshold, "{threshold} from {n0}: {step:?} is not the largest");
+            assert_eq!(step.max_increment, exact(step.cycles));
+        }
+    }
 
     /// Table A.5 (a, b, m) per layer: surface, bed bottom, body, subsoil (gravel row), with
     /// thicknesses 0.4, 2.3, 2.7 and 5 m and assumed static strengths (not given in the paper).

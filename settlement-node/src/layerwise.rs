@@ -71,6 +71,11 @@ impl Columns {
         self.n_layers
     }
 
+    /// Height of cell `i`, m.
+    pub fn cell_height(&self, i: usize) -> f64 {
+        self.height[i]
+    }
+
     /// Number of cells.
     pub fn n_cells(&self) -> usize {
         self.n_cells

@@ -130,7 +130,7 @@ impl LiSelig {
 }
 
 /// (n0 + dn)^b − n0^b for n0 >= 0, dn > 0, accurate also when dn << n0.
-fn power_difference(n0: f64, dn: f64, b: f64) -> f64 {
+pub(crate) fn power_difference(n0: f64, dn: f64, b: f64) -> f64 {
     if n0 > 0.0 {
         n0.powf(b) * (b * (dn / n0).ln_1p()).exp_m1()
     } else {

@@ -147,10 +147,10 @@ pub fn replay(stored: &StoredStudy, scenario: &Scenario, mapping: Mapping) -> Re
     Ok(outcome)
 }
 
-/// The largest relative difference of S at A, S at B and N_p between two outcomes over their
-/// jump steps (1 if they have different numbers of steps).
+/// The largest relative difference of S at A, S at B and N_p between a replay `a` and a study
+/// `b` over the study's jump steps (1 if the replay has fewer; a study stopped early has fewer).
 pub fn difference(a: &Outcome, b: &Outcome) -> f64 {
-    if a.records.len() != b.records.len() {
+    if a.records.len() < b.records.len() {
         return 1.0;
     }
     let rel = |x: f64, y: f64| if x == y { 0.0 } else { (x - y).abs() / x.abs().max(y.abs()) };

@@ -29,6 +29,25 @@ pub fn built_in(name: &str) -> Option<&'static str> {
     BUILT_IN.iter().find(|(n, _, _)| *n == name).map(|(_, text, _)| *text)
 }
 
+/// The base scenario a sweep or calibration file names: a file relative to `dir` if there is
+/// one of that name, else a built-in scenario; its text and the folder its paths start from.
+pub fn base_text(base: &str, dir: &Path) -> Result<(String, PathBuf), ScenarioError> {
+    match built_in(base) {
+        Some(t) if !dir.join(base).is_file() => Ok((t.to_string(), PathBuf::from("."))),
+        _ => {
+            let path = dir.join(base);
+            let t = std::fs::read_to_string(&path).map_err(|e| ScenarioError { field: "base".into(), reason: format!("{base}: neither a built-in scenario nor a readable file: {e}") })?;
+            Ok((t, path.parent().map(Path::to_path_buf).unwrap_or_default()))
+        }
+    }
+}
+
+/// A TOML file's parse error as the field it concerns (`file` where no field is found).
+pub fn toml_error(text: &str, e: &toml::de::Error, file: &str) -> ScenarioError {
+    let field = e.span().map(|s| tttz_node::section::field_at(text, s.start)).filter(|f| !f.is_empty()).unwrap_or_else(|| file.into());
+    ScenarioError { field, reason: e.message().trim_end().to_string() }
+}
+
 /// A scenario field and why it is wrong.
 #[derive(Debug, Clone, thiserror::Error)]
 #[error("scenario field `{field}`: {reason}")]

@@ -20,8 +20,8 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::jump_record::JumpRecord;
-use crate::scenario::{built_in, ScenarioError};
-use crate::sweep::spec::assign;
+use crate::scenario::{base_text, toml_error, ScenarioError};
+use crate::sweep::spec::{assign, flatten};
 
 fn err(field: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
     ScenarioError { field: field.into(), reason: reason.into() }
@@ -206,22 +206,10 @@ impl Calibration {
     /// can be checked without the nodes: the keys' form, the bounds, the targets' outputs and
     /// whether the method can compute them; [`super::check`] then checks the scenarios.
     pub fn parse(text: &str, dir: PathBuf) -> Result<Self, ScenarioError> {
-        let raw: RawCalibration = toml::from_str(text).map_err(|e| {
-            let field = e.span().map(|s| tttz_node::section::field_at(text, s.start)).filter(|f| !f.is_empty()).unwrap_or_else(|| "(calibration file)".into());
-            err(field, e.message().trim_end().to_string())
-        })?;
-        let (base_text, base_dir) = match built_in(&raw.base) {
-            Some(t) if !dir.join(&raw.base).is_file() => (t.to_string(), PathBuf::from(".")),
-            _ => {
-                let path = dir.join(&raw.base);
-                let t = std::fs::read_to_string(&path).map_err(|e| err("base", format!("{}: neither a built-in scenario nor a readable file: {e}", raw.base)))?;
-                (t, path.parent().map(Path::to_path_buf).unwrap_or_default())
-            }
-        };
+        let raw: RawCalibration = toml::from_str(text).map_err(|e| toml_error(text, &e, "(calibration file)"))?;
+        let (base_text, base_dir) = base_text(&raw.base, &dir)?;
         let mut set = Vec::new();
-        for (k, v) in &raw.set {
-            flatten(k, v, &mut set);
-        }
+        flatten("", &raw.set, &mut set);
         let method = raw.method.unwrap_or(Method::Fast);
         if raw.parameters.is_empty() {
             return Err(err("parameter", "a calibration needs at least one [[parameter]]"));
@@ -334,7 +322,7 @@ impl Calibration {
         })
     }
 
-    /// The scenario text with `[set]` and the parameters at `values`.
+    /// The scenario text with `[set]` and the parameters at `values` (the first ones, if fewer).
     pub fn scenario_text(&self, values: &[f64]) -> Result<String, ScenarioError> {
         let mut doc: toml::Table = toml::from_str(&self.base_text).map_err(|e| err("base", e.message().to_string()))?;
         for (key, value) in &self.set {
@@ -348,22 +336,7 @@ impl Calibration {
 
     /// The base scenario with `[set]` only (the study whose stresses the first fast fit uses).
     pub fn base_scenario_text(&self) -> Result<String, ScenarioError> {
-        let mut doc: toml::Table = toml::from_str(&self.base_text).map_err(|e| err("base", e.message().to_string()))?;
-        for (key, value) in &self.set {
-            assign(&mut doc, key, value.clone()).map_err(|reason| err(format!("set `{key}`"), reason))?;
-        }
-        Ok(toml::to_string(&doc).expect("a TOML table serialises"))
-    }
-}
-
-fn flatten(key: &str, v: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
-    match v {
-        toml::Value::Table(t) if !key.contains('.') || key.split('.').count() < 2 => {
-            for (k, inner) in t {
-                flatten(&format!("{key}.{k}"), inner, out);
-            }
-        }
-        _ => out.push((key.to_string(), v.clone())),
+        self.scenario_text(&[])
     }
 }
 

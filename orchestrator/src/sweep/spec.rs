@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::scenario::{built_in, ScenarioError};
+use crate::scenario::{base_text, toml_error, ScenarioError};
 
 fn err(field: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
     ScenarioError { field: field.into(), reason: reason.into() }
@@ -150,18 +150,8 @@ impl Sweep {
 
     /// Parse a sweep file; `dir` is its folder (a base given as a path is relative to it).
     pub fn parse(text: &str, dir: PathBuf) -> Result<Self, ScenarioError> {
-        let raw: RawSweep = toml::from_str(text).map_err(|e| {
-            let field = e.span().map(|s| tttz_node::section::field_at(text, s.start)).filter(|f| !f.is_empty()).unwrap_or_else(|| "(sweep file)".into());
-            err(field, e.message().trim_end().to_string())
-        })?;
-        let (base_text, base_dir) = match built_in(&raw.base) {
-            Some(t) if !dir.join(&raw.base).is_file() => (t.to_string(), PathBuf::from(".")),
-            _ => {
-                let path = dir.join(&raw.base);
-                let t = std::fs::read_to_string(&path).map_err(|e| err("base", format!("{}: neither a built-in scenario nor a readable file: {e}", raw.base)))?;
-                (t, path.parent().map(Path::to_path_buf).unwrap_or_default())
-            }
-        };
+        let raw: RawSweep = toml::from_str(text).map_err(|e| toml_error(text, &e, "(sweep file)"))?;
+        let (base_text, base_dir) = base_text(&raw.base, &dir)?;
         let mut set = Vec::new();
         flatten("", &raw.set, &mut set);
         if raw.axes.is_empty() {
@@ -273,7 +263,7 @@ fn range(r: &Range) -> Result<Vec<toml::Value>, String> {
 
 /// `[set]`'s entries as dotted keys: `"run.n_tm" = 2` and `[set.run] n_tm = 2` alike. A quoted
 /// dotted key sets its value whole, a table among them too (`"vehicle.irregularity" = {...}`).
-fn flatten(prefix: &str, t: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+pub(crate) fn flatten(prefix: &str, t: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
     for (k, v) in t {
         let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
         match v {

@@ -579,6 +579,23 @@ fn irregularity_csv(rest: &RestReport) -> String {
 
 /// `settlement/step-KKK.csv` (centre line, total and per layer) and
 /// `irregularity/step-KKK.csv` (per rail: settlement-induced and total).
+/// The passage's load-cycle amplitudes per element (rows) and cycle (columns `cycle_1`, ...,
+/// Pa, NaN where an element had fewer), which a calibration needs to vary Li-Selig's m; not
+/// written when the settlement node does not send them. Written beside and renamed, so that a
+/// study stopped while writing leaves no half file.
+fn write_cycles(path: &Path, report: &SettleReport) -> Result<(), RunError> {
+    let (n, c) = (report.stress.len(), report.cycles_per_passage);
+    if c == 0 || report.cycle_amplitudes.len() != n * c {
+        return Ok(());
+    }
+    let names: Vec<String> = (1..=c).map(|i| format!("cycle_{i}")).collect();
+    let columns: Vec<Vec<f64>> = (0..c).map(|i| (0..n).map(|e| report.cycle_amplitudes[e * c + i]).collect()).collect();
+    let refs: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+    let tmp = path.with_extension("parquet.tmp");
+    tttz_table::write_columns(&tmp, &names, &refs)?;
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
+
 fn write_profiles(dir: &Path, k: usize, report: &SettleReport, rest: &RestReport, initial: Option<&Irregularity>) -> Result<(), RunError> {
     let surface = Surface::new(&report.columns);
     let mut text = String::from("x_m,settlement_m");
@@ -618,6 +635,7 @@ fn write_profiles(dir: &Path, k: usize, report: &SettleReport, rest: &RestReport
         text.push_str(&format!("{e},{eps:.9e},{sd:.9e},{:.6e}\n", report.peak_stress.get(e).copied().unwrap_or(0.0)));
     }
     write_atomic(&dir.join("settlement").join(format!("step-{k:03}-elements.csv")), text.as_bytes())?;
+    write_cycles(&dir.join("settlement").join(format!("step-{k:03}-cycles.parquet")), report)?;
     let mut text = String::from("x_m,settlement_left_m,settlement_right_m,total_left_m,total_right_m\n");
     for (i, &x) in rest.rail_x.iter().enumerate() {
         let (l, r) = (rest.rails[0][i], rest.rails[1][i]);

@@ -286,6 +286,12 @@ pub struct SettleReport {
     pub stress: Vec<f64>,
     #[serde(default)]
     pub peak_stress: Vec<f64>,
+    /// Per element, the passage's load-cycle amplitudes (Pa) that `stress` weighs with the
+    /// element's Li-Selig m: `cycles_per_passage` per element, element after element, NaN where
+    /// an element had fewer cycles; empty if the node does not tell (version 7). They let a
+    /// calibration vary m without new dynamics.
+    #[serde(default)]
+    pub cycle_amplitudes: Vec<f64>,
 }
 
 /// The track at rest on the settled soil.

@@ -261,6 +261,7 @@ impl Settlement {
         let mut stress = vec![0.0; n];
         let mut peak_stress = vec![0.0; n];
         let mut cycles_per_passage = 0;
+        let mut amplitudes_of = Vec::with_capacity(n);
         let mut history = vec![0.0; steps];
         for e in 0..n {
             let bogies: Vec<(f64, f64)> = (0..r.wheelsets / per_bogie)
@@ -277,6 +278,12 @@ impl Settlement {
             let amplitudes = bogie_cycles(&history, self.times[0], dt, &bogies);
             cycles_per_passage = cycles_per_passage.max(amplitudes.len());
             stress[e] = representative_stress(&amplitudes, self.models[e].m);
+            amplitudes_of.push(amplitudes);
+        }
+        // Every element's cycles, padded to the passage's most with NaN (protocol 7).
+        let mut cycle_amplitudes = vec![f64::NAN; n * cycles_per_passage];
+        for (row, a) in cycle_amplitudes.chunks_mut(cycles_per_passage.max(1)).zip(&amplitudes_of) {
+            row[..a.len()].copy_from_slice(a);
         }
         let settings = self.section.jump_settings();
         let step = self.state.jump(&self.models, &stress, &self.columns, &settings);
@@ -295,6 +302,7 @@ impl Settlement {
             strain: self.state.strain.clone(),
             stress,
             peak_stress,
+            cycle_amplitudes,
         })
     }
 }

@@ -32,11 +32,12 @@ fn calibration(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("calibration.json")).expect("calibration.json")).expect("json")
 }
 
-const TRUTH: &str = "[settlement.layers.subsoil]\nstatic_strength = 60.0e3\n[settlement.layers.body]\nstatic_strength = 140.0e3\n";
+const TRUTH: &str = "[settlement.layers.subsoil]\nstatic_strength = 60.0e3\n[settlement.layers.body]\nm = 1.40\n";
 
-/// Two static strengths (subsoil 60 kPa, body 140 kPa instead of 100 and 200) from S at A and
-/// B after 600 cycles: the fast path fits them on the stresses of the base study (the
-/// defaults), a full study at the fit verifies it.
+/// The subsoil's static strength (60 kPa instead of 100) and the body's stress exponent m (1.40
+/// instead of 1.16) from S at A and B after 600 cycles: the fast path fits them on the
+/// stresses of the base study (the defaults), m weighing the stored cycle amplitudes again; a
+/// full study at the fit verifies it.
 #[test]
 fn issue20_fast_path_recovers_known_parameters_within_its_estimate() {
     let s = Scratch::new("calibrate-fast");
@@ -51,7 +52,7 @@ fn issue20_fast_path_recovers_known_parameters_within_its_estimate() {
         &format!(
             "base = \"{}\"\n\
              [[parameter]]\nkey = \"settlement.layers.subsoil.static_strength\"\nbounds = [30e3, 300e3]\nscale = \"log\"\n\
-             [[parameter]]\nkey = \"settlement.layers.body.static_strength\"\nbounds = [50e3, 500e3]\nscale = \"log\"\n\
+             [[parameter]]\nkey = \"settlement.layers.body.m\"\nbounds = [0.8, 2.5]\n\
              [[target]]\noutput = \"settlement_a_mm\"\nvalue = {}\n\
              [[target]]\noutput = \"settlement_b_mm\"\nvalue = {}\n",
             base.display(),
@@ -66,7 +67,7 @@ fn issue20_fast_path_recovers_known_parameters_within_its_estimate() {
     let fit = &c["fits"][0];
     // The replay at the base study's own parameters is the base study.
     assert!(fit["replay_check"].as_f64().unwrap() < 1e-6, "{fit}");
-    for (value, truth) in fit["values"].as_array().unwrap().iter().zip([60e3, 140e3]) {
+    for (value, truth) in fit["values"].as_array().unwrap().iter().zip([60e3, 1.40]) {
         let v = value.as_f64().unwrap();
         assert!((v / truth - 1.0).abs() < 0.02, "fitted {v}, truth {truth}");
     }

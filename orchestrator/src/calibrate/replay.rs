@@ -13,6 +13,7 @@
 
 use std::path::{Path, PathBuf};
 
+use settlement_node::cycles::representative_stress;
 use settlement_node::jump_step::Accumulation;
 use settlement_node::layerwise::{Cell, Columns};
 use settlement_node::li_selig::LiSelig;
@@ -46,6 +47,67 @@ pub struct StoredStudy {
     pub stresses: Vec<Vec<f64>>,
     /// Per jump step: the largest centre-line settlement before its passage, m.
     pub levels: Vec<f64>,
+    /// Per jump step: every element's load-cycle amplitudes (`step-KKK-cycles.parquet`), from
+    /// which a replay with another Li-Selig m weighs its stresses again; `None` if a step lacks
+    /// them (a study of protocol 6 or older, or a settlement node that does not send them).
+    pub cycles: Option<Vec<CycleAmplitudes>>,
+    /// Per element: the m its stored stresses were weighed with (its layer's in the study).
+    pub m: Vec<f64>,
+}
+
+/// One passage's load-cycle amplitudes, Pa: `per_element` per element, element after element,
+/// NaN where an element had fewer.
+pub struct CycleAmplitudes {
+    pub per_element: usize,
+    pub values: Vec<f64>,
+}
+
+impl CycleAmplitudes {
+    /// Read `settlement/step-KKK-cycles.parquet` (columns `cycle_1`, ..., a row per element).
+    fn read(path: &Path, n: usize) -> Result<Self, RunError> {
+        let table = tttz_table::read(path)?;
+        if table.rows() != n {
+            return Err(RunError::malformed(path, format!("{} elements; the soil of the study's scenario has {n}", table.rows())));
+        }
+        let per_element = table.columns.len();
+        let mut values = vec![0.0; n * per_element];
+        for (i, column) in table.columns.iter().enumerate() {
+            for (e, &v) in column.iter().enumerate() {
+                values[e * per_element + i] = v;
+            }
+        }
+        Ok(CycleAmplitudes { per_element, values })
+    }
+
+    /// Every element's representative stress for its model's m (`cycles::representative_stress`,
+    /// as the settlement node weighs them).
+    fn representative(&self, models: &[LiSelig]) -> Vec<f64> {
+        let mut row = Vec::with_capacity(self.per_element);
+        models
+            .iter()
+            .enumerate()
+            .map(|(e, model)| {
+                row.clear();
+                row.extend(self.values[e * self.per_element..(e + 1) * self.per_element].iter().copied().filter(|v| !v.is_nan()));
+                representative_stress(&row, model.m)
+            })
+            .collect()
+    }
+}
+
+/// Every cell's Li-Selig model by its layer in `scenario`'s `[settlement]`.
+fn models_of(scenario: &Scenario, cells: &Cells) -> Result<(SettlementSection, Vec<LiSelig>), RunError> {
+    let node = scenario.node(Role::Settlement).ok_or_else(|| ScenarioError { field: "settlement".into(), reason: "a calibration needs a study".into() })?;
+    let section = SettlementSection::parse(&node.section).map_err(|e| crate::check::in_process_error(Role::Settlement, e))?;
+    let models = cells
+        .layer
+        .iter()
+        .map(|&l| {
+            let name = &cells.layers[l as usize];
+            section.layers.get(name).copied().ok_or_else(|| ScenarioError { field: format!("settlement.layers.{name}"), reason: "no Li-Selig parameters for this soil layer".into() })
+        })
+        .collect::<Result<_, _>>()?;
+    Ok((section, models))
 }
 
 /// The cells the soil node of `scenario` describes on `soil_deviator_stress` (its `Check`).
@@ -73,7 +135,15 @@ impl StoredStudy {
         let n = cells.layer.len();
         let mut stresses = Vec::new();
         let mut levels = Vec::new();
+        let mut cycles = Some(Vec::new());
         for (i, r) in outcome.records.iter().enumerate() {
+            let path = dir.join("settlement").join(format!("step-{:03}-cycles.parquet", r.step));
+            if path.is_file() {
+                let c = CycleAmplitudes::read(&path, n)?;
+                cycles.as_mut().map(|all| all.push(c));
+            } else {
+                cycles = None;
+            }
             let path = dir.join("settlement").join(format!("step-{:03}-elements.csv", r.step));
             let (header, rows) = crate::report::read_csv(&path)?;
             let col = header.iter().position(|h| h == "deviator_stress_pa").ok_or_else(|| RunError::malformed(&path, "no deviator_stress_pa column"))?;
@@ -83,12 +153,22 @@ impl StoredStudy {
             stresses.push(rows.iter().map(|row| row[col]).collect());
             levels.push(if i == 0 { 0.0 } else { outcome.records[i - 1].max_settlement_mm * 1e-3 });
         }
-        Ok(StoredStudy { dir: dir.to_path_buf(), scenario, cells, stresses, levels })
+        let models = models_of(&scenario, &cells)?.1;
+        // The cycles weighed with the study's own m must give its stored stresses (9 digits).
+        for (c, (r, stored)) in cycles.iter().flatten().zip(outcome.records.iter().zip(&stresses)) {
+            let worst = c.representative(&models).iter().zip(stored).map(|(a, b): (&f64, &f64)| (a - b).abs() / b.abs().max(1.0)).fold(0.0, f64::max);
+            if !(worst < 1e-6) {
+                return Err(RunError::malformed(dir.join("settlement").join(format!("step-{:03}-cycles.parquet", r.step)), format!("its cycles weighed with the study's m differ from the stored stresses by {worst:.1e} (relative)")));
+            }
+        }
+        let m = models.iter().map(|l| l.m).collect();
+        Ok(StoredStudy { dir: dir.to_path_buf(), scenario, cells, stresses, levels, cycles, m })
     }
 
-    /// The stresses of a jump step `step` (from 1) whose track has settled `level` (m).
-    fn stress_into(&self, mapping: Mapping, step: usize, level: f64, out: &mut [f64]) {
-        let last = self.stresses.len() - 1;
+    /// The stresses of a jump step `step` (from 1) whose track has settled `level` (m), from
+    /// `stresses` (the stored ones or those weighed again for another m).
+    fn stress_into(&self, stresses: &[Vec<f64>], mapping: Mapping, step: usize, level: f64, out: &mut [f64]) {
+        let last = stresses.len() - 1;
         let (a, b, w) = match mapping {
             Mapping::First => (0, 0, 0.0),
             Mapping::Index => (last.min(step - 1), last.min(step - 1), 0.0),
@@ -100,7 +180,7 @@ impl StoredStudy {
             },
         };
         for (e, o) in out.iter_mut().enumerate() {
-            *o = (1.0 - w) * self.stresses[a][e] + w * self.stresses[b][e];
+            *o = (1.0 - w) * stresses[a][e] + w * stresses[b][e];
         }
     }
 }
@@ -108,18 +188,21 @@ impl StoredStudy {
 /// The study's settlement with the `[settlement]` of `scenario` on the stored stresses: one
 /// jump record per step (the settlement's fields; the dynamic ones stay 0) and the centre line.
 pub fn replay(stored: &StoredStudy, scenario: &Scenario, mapping: Mapping) -> Result<Outcome, RunError> {
-    let node = scenario.node(Role::Settlement).ok_or_else(|| ScenarioError { field: "settlement".into(), reason: "a calibration needs a study".into() })?;
-    let section = SettlementSection::parse(&node.section).map_err(|e| crate::check::in_process_error(Role::Settlement, e))?;
     let cells = &stored.cells;
     let n = cells.layer.len();
-    let models: Vec<LiSelig> = cells
-        .layer
-        .iter()
-        .map(|&l| {
-            let name = &cells.layers[l as usize];
-            section.layers.get(name).copied().ok_or_else(|| ScenarioError { field: format!("settlement.layers.{name}"), reason: "no Li-Selig parameters for this soil layer".into() })
-        })
-        .collect::<Result<_, _>>()?;
+    let (section, models) = models_of(scenario, cells)?;
+    // Another m weighs the passages' cycles differently (Eq. 13a's representative stress).
+    let reweighed: Option<Vec<Vec<f64>>> = match models.iter().zip(&stored.m).position(|(l, &m)| l.m != m) {
+        None => None,
+        Some(e) => {
+            let cycles = stored.cycles.as_ref().ok_or_else(|| ScenarioError {
+                field: format!("settlement.layers.{}.m", cells.layers[cells.layer[e] as usize]),
+                reason: format!("{} stored no load-cycle amplitudes (settlement/step-KKK-cycles.parquet, written since protocol 7), which the fast path needs to vary m: run the study again or use method = \"full\"", stored.dir.display()),
+            })?;
+            Some(cycles.iter().map(|c| c.representative(&models)).collect())
+        }
+    };
+    let stresses = reweighed.as_deref().unwrap_or(&stored.stresses);
     let list: Vec<Cell> = (0..n).map(|e| Cell { column: cells.column[e] as usize, height: cells.heights[e], layer: cells.layer[e] as usize }).collect();
     let columns = Columns::new(&list, cells.layers.len());
     let settings = section.jump_settings();
@@ -128,7 +211,7 @@ pub fn replay(stored: &StoredStudy, scenario: &Scenario, mapping: Mapping) -> Re
     let mut outcome = Outcome::default();
     let mut level = 0.0;
     for step in 1..=scenario.study.max_jump_steps {
-        stored.stress_into(mapping, step, level, &mut stress);
+        stored.stress_into(stresses, mapping, step, level, &mut stress);
         let jump = acc.jump(&models, &stress, &columns, &settings);
         if jump.cycles == 0 {
             break;

@@ -340,27 +340,23 @@ impl Calibration {
     }
 }
 
-/// Whether the fast path can vary `key`: Li-Selig's a, b and sigma_s and the jump-step
-/// settings change only the accumulation, not the passage's stresses; m also weighs the
-/// cycles of a passage into its representative stress, and everything else changes the
-/// dynamics.
+/// Whether the fast path can vary `key`: Li-Selig's a, b, m and sigma_s and the jump-step
+/// settings change only the accumulation, not the passage's stresses (m also weighs a
+/// passage's load cycles into its representative stress, which the replay does again from the
+/// stored cycle amplitudes); everything else changes the dynamics.
 pub fn fast_path_parameter(key: &str) -> Result<(), String> {
     let parts: Vec<&str> = key.split('.').collect();
     let ok = match parts.as_slice() {
-        ["settlement", "layers", _, p] => ["a_percent", "b", "static_strength"].contains(p),
+        ["settlement", "layers", _, p] => ["a_percent", "b", "m", "static_strength"].contains(p),
         ["settlement", p] => ["threshold", "max_cycles_per_step", "total_cycles"].contains(p),
         _ => false,
     };
     if ok {
         Ok(())
     } else if let ["settlement", "layers", _, p] = parts.as_slice() {
-        if *p == "m" {
-            Err("m also weighs each passage's load cycles into the representative stress, which the fast path reads as stored: use method = \"full\"".into())
-        } else {
-            Err(format!("`{p}` is not a Li-Selig parameter (a_percent, b, m, static_strength)"))
-        }
+        Err(format!("`{p}` is not a Li-Selig parameter (a_percent, b, m, static_strength)"))
     } else {
-        Err("changes the passages' stresses, which the fast path replays as stored (it varies settlement.layers.<layer>.a_percent, b, static_strength, settlement.threshold, max_cycles_per_step, total_cycles): use method = \"full\"".into())
+        Err("changes the passages' stresses, which the fast path replays as stored (it varies settlement.layers.<layer>.a_percent, b, m, static_strength, settlement.threshold, max_cycles_per_step, total_cycles): use method = \"full\"".into())
     }
 }
 
@@ -426,7 +422,6 @@ mod tests {
             (format!("base = \"quick\"\n[[parameter]]\nkey = \"settlement.layers.subsoil.static_strength\"\nbounds = [2e5, 2e4]\n{TARGET}"), "parameter[0] (`settlement.layers.subsoil.static_strength`)", "empty"),
             (format!("base = \"quick\"\n[[parameter]]\nkey = \"settlement.layers.subsoil.b\"\nbounds = [-0.1, 0.3]\nscale = \"log\"\n{TARGET}"), "parameter[0] (`settlement.layers.subsoil.b`)", "log"),
             (format!("base = \"quick\"\n[[parameter]]\nkey = \"soil.materials.subsoil.e\"\nbounds = [1e7, 1e8]\n{TARGET}"), "parameter[0] (`soil.materials.subsoil.e`)", "method = \"full\""),
-            (format!("base = \"quick\"\n[[parameter]]\nkey = \"settlement.layers.subsoil.m\"\nbounds = [1, 2]\n{TARGET}"), "parameter[0] (`settlement.layers.subsoil.m`)", "representative"),
             (format!("base = \"quick\"\n{PARAMETER}[[target]]\noutput = \"settlement_c_mm\"\nvalue = 1.0\n"), "target[0] (`settlement_c_mm`)", "no such output"),
             (format!("base = \"quick\"\n{PARAMETER}[[target]]\noutput = \"tqi_left_mm\"\nvalue = 1.0\n"), "target[0] (`tqi_left_mm`)", "dynamics"),
             (format!("base = \"quick\"\n{PARAMETER}[[target]]\noutput = \"layer_shares_a\"\nvalue = 0.5\n"), "target[0] (`layer_shares_a`)", "per layer"),
@@ -438,6 +433,8 @@ mod tests {
             assert_eq!(e.field, field, "{text}: {e}");
             assert!(e.reason.contains(says), "{text}: {e}");
         }
+        // The fast path varies m (from the stored cycle amplitudes).
+        assert!(parse(&format!("base = \"quick\"\n[[parameter]]\nkey = \"settlement.layers.subsoil.m\"\nbounds = [1, 2]\n{TARGET}")).is_ok());
         // The full method computes every output.
         let c = parse(&format!("base = \"quick\"\nmethod = \"full\"\n[[parameter]]\nkey = \"soil.materials.subsoil.e\"\nbounds = [1e7, 1e8]\n[[target]]\noutput = \"car_body_max_acc_g.0\"\nvalue = 0.01\n")).unwrap();
         assert_eq!(c.method, Method::Full);

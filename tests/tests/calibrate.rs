@@ -108,6 +108,54 @@ fn issue20_full_studies_recover_a_known_parameter() {
     assert!((v / 140e3 - 1.0).abs() < 0.02, "fitted {v}, truth 140e3: {c}");
 }
 
+/// The subsoil's Young's modulus (15 MPa instead of 30), which changes the dynamics, and the
+/// body's static strength (at its default 200 kPa, started there) from S at A and B and the
+/// subsoil's share at A after 600 cycles: each outer evaluation simulates one passage, the inner
+/// fast fit replays it; the full study at the fit gives the targets within 1%.
+#[test]
+fn issue20_nested_fit_recovers_a_stiffness_from_one_passage_per_evaluation() {
+    let s = Scratch::new("calibrate-nested");
+    let truth_dir = s.dir.join("truth");
+    let stiffness = "[soil.materials.subsoil]\nyoungs_modulus = 15.0e6\n";
+    let text = quick(600, "");
+    let at = text.find("\n[settlement]").expect("quick has [settlement]");
+    let truth_file = s.write("truth.toml", &format!("{}\n{stiffness}{}", &text[..at], &text[at..]));
+    let f = run(&truth_file, &truth_dir);
+    assert_eq!(f.code, Some(0), "{}", f.stderr);
+    let truth = last_step(&truth_dir);
+    let base = s.write("base.toml", &text);
+    let file = s.write(
+        "calibration.toml",
+        &format!(
+            "base = \"{}\"\nmethod = \"nested\"\nmax_evaluations = 14\ninitial_step = 0.1\n\
+             [[parameter]]\nkey = \"soil.materials.subsoil.youngs_modulus\"\nbounds = [5e6, 1e8]\nscale = \"log\"\nstart = 30e6\n\
+             [[parameter]]\nkey = \"settlement.layers.body.static_strength\"\nbounds = [50e3, 500e3]\nscale = \"log\"\nstart = 200e3\n\
+             [[target]]\noutput = \"settlement_a_mm\"\nvalue = {}\n\
+             [[target]]\noutput = \"settlement_b_mm\"\nvalue = {}\n\
+             [[target]]\noutput = \"layer_shares_a.subsoil\"\nvalue = {}\n",
+            base.display(),
+            truth["settlement_a_mm"],
+            truth["settlement_b_mm"],
+            truth["layer_shares_a"]["subsoil"]
+        ),
+    );
+    let out = s.dir.join("calibration");
+    let f = orchestrator(&["calibrate", file.to_str().unwrap(), "--out", out.to_str().unwrap()], Duration::from_secs(1800));
+    assert_eq!(f.code, Some(0), "{}\n{}", f.stdout, f.stderr);
+    let c = calibration(&out);
+    let fit = &c["fits"][0];
+    assert!(fit["replay_check"].as_f64().unwrap() < 1e-6, "{fit}");
+    for (value, truth) in fit["values"].as_array().unwrap().iter().zip([15e6, 200e3]) {
+        let v = value.as_f64().unwrap();
+        assert!((v / truth - 1.0).abs() < 0.02, "fitted {v}, truth {truth}");
+    }
+    for t in fit["targets"].as_array().unwrap() {
+        let (observed, verified) = (t["observed"].as_f64().unwrap(), t["verified"].as_f64().unwrap());
+        assert!((verified / observed - 1.0).abs() < 0.01, "{}: the verifying study gives {verified}, observed {observed}", t["name"]);
+    }
+    assert!(out.join("studies/outer-0001/summary.json").is_file());
+}
+
 /// A parameter naming a key that does not exist, bounds outside a parameter's valid range, a
 /// target naming an output or layer that does not exist: exit status 2 naming it, nothing run.
 #[test]

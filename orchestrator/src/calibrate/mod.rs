@@ -12,6 +12,9 @@
 //! report how far each target moved against the fast path's estimate; with `iterations` > 1 the
 //! next fit replays the verifying study's stresses, until the fitted values change by less than
 //! 0.1% of their bounds. `full`: every evaluation is a full study (any parameter, any output).
+//! `nested` ([`nested`]): the parameters that change the dynamics in an outer fit whose every
+//! evaluation simulates `passages` jump steps, the Li-Selig ones in an inner fast fit on those,
+//! then one full study verifies.
 //!
 //! The calibration's folder:
 //!
@@ -21,11 +24,13 @@
 //! | `studies/base/` | the base study whose stresses the first fast fit replays (unless `study` is given) |
 //! | `studies/verify-N/` | the full study at the N-th fit's values |
 //! | `studies/eval-NNNN/` | method `full`: one study per evaluation |
+//! | `studies/outer-NNNN/` | method `nested`: the `passages` jump steps of each outer evaluation |
 //! | `calibration.json` | every fit: values, objective, per target the observation, the prediction, the residual and (fast) the estimate; the verification: the study's value and how far it moved |
 //! | `calibration.md` | the same as tables |
 //! | `calibrated.toml` | the base scenario with the calibrated values, labelled as calibrated |
 
 pub mod fit;
+pub mod nested;
 pub mod outcome;
 pub mod replay;
 pub mod spec;
@@ -167,6 +172,7 @@ pub fn run_calibration(c: &Calibration, options: &CalibrationOptions) -> Result<
     let result = match c.method {
         Method::Fast => fast(c, &dir, cells, options, &mut report),
         Method::Full => full(c, &dir, options, &mut report),
+        Method::Nested => nested::nested(c, &dir, cells, options, &mut report),
     };
     report.status = match &result {
         Ok(()) => "completed".into(),
@@ -199,11 +205,7 @@ fn fast(c: &Calibration, dir: &Path, cells: tttz_protocol::Cells, options: &Cali
         let stored = StoredStudy::read(&stored_dir, cells.clone())?;
         // The replay at the study's own parameters must give the study's settlement: else its
         // stored stresses are not what its jump steps used.
-        let own = replay::replay(&stored, &stored.scenario, Mapping::Level)?;
-        let replay_check = replay::difference(&own, &Outcome::read(&stored_dir)?);
-        if !(replay_check <= REPLAY_TOLERANCE) {
-            return Err(RunError::malformed(&stored_dir, format!("the replay of this study at its own parameters differs from it by {replay_check:.2e} (relative, S at A and B, N_p): its stored stresses are not those of its jump steps")));
-        }
+        let replay_check = replay_check(&stored)?;
         let replay_at = |values: &[f64], mapping: Mapping| -> Result<Outcome, RunError> {
             let sc = Scenario::parse(&c.scenario_text(values)?, c.base_dir.clone())?;
             replay::replay(&stored, &sc, mapping)
@@ -211,36 +213,14 @@ fn fast(c: &Calibration, dir: &Path, cells: tttz_protocol::Cells, options: &Cali
         let mut objective = |values: &[f64]| -> Result<Vec<f64>, RunError> { Ok(residuals(&c.targets, &replay_at(values, Mapping::Level)?)) };
         let found = fit::fit(&c.parameters, &start, c.initial_step, c.max_evaluations, 1e-14, &mut objective)?;
         let values = found.best.values.clone();
-        let (level, index, first) = (replay_at(&values, Mapping::Level)?, replay_at(&values, Mapping::Index)?, replay_at(&values, Mapping::First)?);
-        let targets: Vec<TargetResult> = c
-            .targets
-            .iter()
-            .map(|t| {
-                let predicted = level.value(t);
-                let estimate = predicted.map(|p| [index.value(t), first.value(t)].iter().flatten().map(|v| (v - p).abs()).fold(0.0, f64::max));
-                TargetResult { name: t.name.clone(), observed: t.value, predicted, residual: predicted.map_or(UNREACHED_RESIDUAL, |p| t.residual(p)), estimate, verified: None, moved: None }
-            })
-            .collect();
+        let targets = fast_targets(c, &stored, &values)?;
         crate::say!("calibration fit {iteration} ({} evaluations on the stresses of {}): {}; objective {:.3e}", found.evaluations, stored_dir.display(), values_line(&c.parameters, &values), found.best.objective);
         report.fits.push(FitRecord { iteration, stresses_from: Some(stored_dir.clone()), replay_check: Some(replay_check), values: values.clone(), objective: found.best.objective, evaluations: found.evaluations, targets, verification: None, verified_objective: None });
         write_report(c, dir, report)?;
         if !c.verify {
             break;
         }
-        let vdir = dir.join("studies").join(format!("verify-{iteration}"));
-        crate::say!("calibration: verifying fit {iteration} by a full study in {}", vdir.display());
-        let verified = study(&c.scenario_text(&values)?, &c.base_dir, &vdir, options.progress)?;
-        let fit = report.fits.last_mut().expect("pushed");
-        for (r, t) in fit.targets.iter_mut().zip(&c.targets) {
-            r.verified = verified.value(t);
-            r.moved = r.verified.zip(r.predicted).map(|(v, p)| v - p);
-        }
-        fit.verification = Some(vdir.clone());
-        fit.verified_objective = Some(fit::objective(&residuals(&c.targets, &verified)));
-        for r in &fit.targets {
-            crate::say!("  {}: observed {:.4}, fast {:.4} (estimate {:.2e}), verified {:.4}", r.name, r.observed, r.predicted.unwrap_or(f64::NAN), r.estimate.unwrap_or(f64::NAN), r.verified.unwrap_or(f64::NAN));
-        }
-        write_report(c, dir, report)?;
+        let vdir = verify(c, dir, &values, options, report)?;
         let settled = c.parameters.iter().zip(&start).zip(&values).all(|((p, &a), &b)| (p.unit(a) - p.unit(b)).abs() < VALUES_SETTLED);
         if settled && iteration > 1 {
             break;
@@ -249,6 +229,53 @@ fn fast(c: &Calibration, dir: &Path, cells: tttz_protocol::Cells, options: &Cali
         stored_dir = vdir;
     }
     Ok(())
+}
+
+/// The replay of `stored` at its own parameters against the study: it must give the study's
+/// settlement, else its stored stresses are not what its jump steps used.
+fn replay_check(stored: &StoredStudy) -> Result<f64, RunError> {
+    let own = replay::replay(stored, &stored.scenario, Mapping::Level)?;
+    let check = replay::difference(&own, &Outcome::read(&stored.dir)?);
+    if !(check <= REPLAY_TOLERANCE) {
+        return Err(RunError::malformed(&stored.dir, format!("the replay of this study at its own parameters differs from it by {check:.2e} (relative, S at A and B, N_p): its stored stresses are not those of its jump steps")));
+    }
+    Ok(check)
+}
+
+/// Per target: the replay's value at `values` on `stored` and its estimate (the larger
+/// distance to the replays by index and on the first passage alone, see [`replay`]).
+fn fast_targets(c: &Calibration, stored: &StoredStudy, values: &[f64]) -> Result<Vec<TargetResult>, RunError> {
+    let replay_at = |mapping: Mapping| -> Result<Outcome, RunError> { replay::replay(stored, &Scenario::parse(&c.scenario_text(values)?, c.base_dir.clone())?, mapping) };
+    let (level, index, first) = (replay_at(Mapping::Level)?, replay_at(Mapping::Index)?, replay_at(Mapping::First)?);
+    Ok(c.targets
+        .iter()
+        .map(|t| {
+            let predicted = level.value(t);
+            let estimate = predicted.map(|p| [index.value(t), first.value(t)].iter().flatten().map(|v| (v - p).abs()).fold(0.0, f64::max));
+            TargetResult { name: t.name.clone(), observed: t.value, predicted, residual: predicted.map_or(UNREACHED_RESIDUAL, |p| t.residual(p)), estimate, verified: None, moved: None }
+        })
+        .collect())
+}
+
+/// One full study at the last fit's `values` (`studies/verify-N`): per target its value and
+/// how far it moved from the fit's. Returns the study's folder.
+fn verify(c: &Calibration, dir: &Path, values: &[f64], options: &CalibrationOptions, report: &mut CalibrationReport) -> Result<PathBuf, RunError> {
+    let iteration = report.fits.len();
+    let vdir = dir.join("studies").join(format!("verify-{iteration}"));
+    crate::say!("calibration: verifying fit {iteration} by a full study in {}", vdir.display());
+    let verified = study(&c.scenario_text(values)?, &c.base_dir, &vdir, options.progress)?;
+    let fit = report.fits.last_mut().expect("a fit to verify");
+    for (r, t) in fit.targets.iter_mut().zip(&c.targets) {
+        r.verified = verified.value(t);
+        r.moved = r.verified.zip(r.predicted).map(|(v, p)| v - p);
+    }
+    fit.verification = Some(vdir.clone());
+    fit.verified_objective = Some(fit::objective(&residuals(&c.targets, &verified)));
+    for r in &fit.targets {
+        crate::say!("  {}: observed {:.4}, fit {:.4} (estimate {:.2e}), verified {:.4}", r.name, r.observed, r.predicted.unwrap_or(f64::NAN), r.estimate.unwrap_or(f64::NAN), r.verified.unwrap_or(f64::NAN));
+    }
+    write_report(c, dir, report)?;
+    Ok(vdir)
 }
 
 fn full(c: &Calibration, dir: &Path, options: &CalibrationOptions, report: &mut CalibrationReport) -> Result<(), RunError> {

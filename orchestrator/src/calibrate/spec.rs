@@ -3,7 +3,7 @@
 //!
 //! ```toml
 //! base = "default"                  # built-in scenario or path
-//! method = "fast"                   # or "full"
+//! method = "fast"                   # or "full", or "nested"
 //! [[parameter]]
 //! key = "settlement.layers.subsoil.static_strength"
 //! bounds = [10e3, 400e3]            # Pa
@@ -36,6 +36,11 @@ pub enum Method {
     Fast,
     /// Every evaluation is a full study.
     Full,
+    /// Parameters that change the dynamics (stiffnesses, the train, the mesh) in an outer fit,
+    /// each outer evaluation a study of `passages` jump steps; the Li-Selig and jump-step
+    /// parameters in an inner fast fit on its stresses ([`super::nested`]); then one full
+    /// study verifies.
+    Nested,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize, Default)]
@@ -58,6 +63,8 @@ struct RawCalibration {
     iterations: Option<usize>,
     verify: Option<bool>,
     max_evaluations: Option<usize>,
+    inner_evaluations: Option<usize>,
+    passages: Option<usize>,
     initial_step: Option<f64>,
     #[serde(default, rename = "parameter")]
     parameters: Vec<RawParameter>,
@@ -190,6 +197,10 @@ pub struct Calibration {
     pub iterations: usize,
     pub verify: bool,
     pub max_evaluations: usize,
+    /// Nested: evaluations of each inner (fast) fit.
+    pub inner_evaluations: usize,
+    /// Nested: jump steps (simulated passages) of each outer evaluation's study.
+    pub passages: usize,
     /// The first simplex' step along each parameter, a fraction of its bounds on its scale.
     pub initial_step: f64,
     pub parameters: Vec<Parameter>,
@@ -244,16 +255,24 @@ impl Calibration {
             if method == Method::Fast {
                 fast_path_parameter(&q.key).map_err(|reason| err(format!("parameter[{i}] (`{}`)", q.key), reason))?;
             }
+            if method == Method::Nested {
+                if let (Err(reason), ["settlement", "layers", _, _]) = (fast_path_parameter(&q.key), q.key.split('.').collect::<Vec<_>>().as_slice()) {
+                    return Err(err(format!("parameter[{i}] (`{}`)", q.key), reason));
+                }
+            }
             parameters.push(q);
+        }
+        if method == Method::Nested && parameters.iter().all(|p| fast_path_parameter(&p.key).is_ok()) {
+            return Err(err("method", "nested fits parameters that change the dynamics in its outer loop, and these are all Li-Selig or jump-step parameters: use method = \"fast\""));
         }
         let mut targets = Vec::new();
         for (i, t) in raw.targets.into_iter().enumerate() {
             let field = format!("target[{i}] (`{}`)", t.output);
             output_exists(&t.output, t.x).map_err(|reason| err(&field, reason))?;
-            if method == Method::Fast {
+            if method != Method::Full {
                 let head = t.output.split('.').next().unwrap_or("");
                 if !REPLAYED_OUTPUTS.contains(&head) {
-                    return Err(err(field, "needs the dynamics of a passage, which the fast path does not simulate again: use method = \"full\"".to_string()));
+                    return Err(err(field, "needs the dynamics of every passage, which the fast path does not simulate again: use method = \"full\"".to_string()));
                 }
             }
             if !t.value.is_finite() {
@@ -287,9 +306,29 @@ impl Calibration {
         let max_evaluations = raw.max_evaluations.unwrap_or(match method {
             Method::Fast => 600,
             Method::Full => 40,
+            Method::Nested => 20,
         });
-        if max_evaluations < parameters.len() + 2 {
-            return Err(err("max_evaluations", format!("must be at least {} (the first simplex and one step)", parameters.len() + 2)));
+        // Nested: the outer fit varies the dynamic parameters, the inner one the rest.
+        let inner = parameters.iter().filter(|p| fast_path_parameter(&p.key).is_ok()).count();
+        let outer = if method == Method::Nested { parameters.len() - inner } else { parameters.len() };
+        if max_evaluations < outer + 2 {
+            return Err(err("max_evaluations", format!("must be at least {} (the first simplex and one step)", outer + 2)));
+        }
+        let inner_evaluations = raw.inner_evaluations.unwrap_or(600);
+        if method == Method::Nested && inner > 0 && inner_evaluations < inner + 2 {
+            return Err(err("inner_evaluations", format!("must be at least {} (the first simplex and one step)", inner + 2)));
+        }
+        let passages = raw.passages.unwrap_or(1);
+        if passages == 0 {
+            return Err(err("passages", "must be at least 1"));
+        }
+        for (field, given) in [("inner_evaluations", raw.inner_evaluations.is_some()), ("passages", raw.passages.is_some())] {
+            if given && method != Method::Nested {
+                return Err(err(field, "only method = \"nested\" reads it"));
+            }
+        }
+        if iterations > 1 && method != Method::Fast {
+            return Err(err("iterations", "only the fast path refits on its verifying study"));
         }
         let initial_step = raw.initial_step.unwrap_or(0.15);
         if !(initial_step > 0.0 && initial_step <= 0.5) {
@@ -301,8 +340,8 @@ impl Calibration {
                 return Err(err("study", format!("{} holds no study (no summary.json)", s.display())));
             }
         }
-        if method == Method::Full && study.is_some() {
-            return Err(err("study", "only the fast path reads a study's stresses"));
+        if method != Method::Fast && study.is_some() {
+            return Err(err("study", "only the fast path reads a given study's stresses"));
         }
         Ok(Calibration {
             text: text.to_string(),
@@ -316,6 +355,8 @@ impl Calibration {
             iterations,
             verify: raw.verify.unwrap_or(true),
             max_evaluations,
+            inner_evaluations,
+            passages,
             initial_step,
             parameters,
             targets,
@@ -400,6 +441,7 @@ mod tests {
 
     const PARAMETER: &str = "[[parameter]]\nkey = \"settlement.layers.subsoil.static_strength\"\nbounds = [20e3, 200e3]\nscale = \"log\"\n";
     const TARGET: &str = "[[target]]\noutput = \"settlement_a_mm\"\nvalue = 2.0\n";
+    const STIFFNESS: &str = "[[parameter]]\nkey = \"soil.materials.subsoil.youngs_modulus\"\nbounds = [5e6, 1e8]\nscale = \"log\"\n";
 
     #[test]
     fn parameters_map_onto_the_unit_interval_on_their_scale() {
@@ -428,11 +470,19 @@ mod tests {
             (format!("base = \"quick\"\n{PARAMETER}[[target]]\noutput = \"settlement_mm\"\nvalue = 0.5\n"), "target[0] (`settlement_mm`)", "needs x"),
             (format!("base = \"quick\"\n{PARAMETER}[[target]]\noutput = \"settlement_a_mm\"\nvalue = 0.5\nuncertainty = 0.0\n"), "target[0] (`settlement_a_mm`)", "uncertainty"),
             (format!("base = \"nowhere.toml\"\n{PARAMETER}{TARGET}"), "base", "neither"),
+            (format!("base = \"quick\"\nmethod = \"nested\"\n{PARAMETER}{TARGET}"), "method", "use method = \"fast\""),
+            (format!("base = \"quick\"\npassages = 2\n{PARAMETER}{TARGET}"), "passages", "nested"),
+            (format!("base = \"quick\"\nmethod = \"nested\"\n{STIFFNESS}{PARAMETER}[[target]]\noutput = \"tqi_left_mm\"\nvalue = 1.0\n"), "target[0] (`tqi_left_mm`)", "dynamics"),
+            (format!("base = \"quick\"\nmethod = \"nested\"\niterations = 2\n{STIFFNESS}{TARGET}"), "iterations", "fast path"),
+            (format!("base = \"quick\"\nmethod = \"nested\"\ninner_evaluations = 2\n{STIFFNESS}{PARAMETER}{TARGET}"), "inner_evaluations", "at least 3"),
         ] {
             let e = parse(&text).unwrap_err();
             assert_eq!(e.field, field, "{text}: {e}");
             assert!(e.reason.contains(says), "{text}: {e}");
         }
+        // Nested: the stiffness outside, the Li-Selig parameter inside.
+        let c = parse(&format!("base = \"quick\"\nmethod = \"nested\"\npassages = 2\n{STIFFNESS}{PARAMETER}{TARGET}")).unwrap();
+        assert_eq!((c.method, c.passages, c.max_evaluations, c.inner_evaluations), (Method::Nested, 2, 20, 600));
         // The fast path varies m (from the stored cycle amplitudes).
         assert!(parse(&format!("base = \"quick\"\n[[parameter]]\nkey = \"settlement.layers.subsoil.m\"\nbounds = [1, 2]\n{TARGET}")).is_ok());
         // The full method computes every output.

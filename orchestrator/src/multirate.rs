@@ -31,7 +31,7 @@ use std::time::{Duration, Instant};
 use tttz_protocol::Role;
 
 use crate::coupling::convergence::Residual;
-use crate::coupling::{Accelerator, Convergence, CouplingSettings, IterationStats, OnDivergence, Scaling};
+use crate::coupling::{Accelerator, Convergence, CouplingSettings, IterationStats, OnDivergence};
 use crate::error::RunError;
 use crate::scenario::Scenario;
 use crate::subsystem::Subsystem;
@@ -96,11 +96,17 @@ struct Interface {
     /// The fallback scheme's accelerator and whether the current instant runs on it.
     fallback: Option<Box<dyn Accelerator>>,
     on_fallback: bool,
+    /// The accelerators' port ranges, in the vector of iterated entries.
     ranges: Vec<std::ops::Range<usize>>,
+    /// The entries the schemes iterate ([`crate::wiring::iterated`]); the others (positions)
+    /// take the latest image.
+    iterated: Vec<usize>,
     /// The current instant's first iterate (where a fallback starts again).
     start: Vec<f64>,
     convergence: Convergence,
-    scaling: Scaling,
+    /// The scaling weight of each iterated entry.
+    weights: Vec<f64>,
+    /// Scaled iterate, image and next iterate of the iterated entries.
     scaled: [Vec<f64>; 3],
 }
 
@@ -120,30 +126,42 @@ impl Interface {
     fn new(settings: CouplingSettings, ports: &[tttz_protocol::PortSpec], dt: f64) -> Self {
         let (w, tested) = weights(ports, dt);
         let n = w.len();
-        let ranges = port_ranges(ports);
+        let all = port_ranges(ports);
+        let iterated: Vec<usize> = ports.iter().zip(&all).filter(|(p, _)| crate::wiring::iterated(p)).flat_map(|(_, r)| r.clone()).collect();
+        let ranges = port_ranges(&ports.iter().filter(|p| crate::wiring::iterated(p)).cloned().collect::<Vec<_>>());
+        let weights = iterated.iter().map(|&i| w[i]).collect();
+        let m = iterated.len();
         Interface {
             settings,
             accelerator: settings.build(&ranges),
             fallback: settings.build_fallback(&ranges),
             on_fallback: false,
             ranges,
+            iterated,
             start: vec![0.0; n],
             convergence: Convergence { relative: settings.tolerance, absolute: settings.absolute_tolerance, tested },
-            scaling: Scaling { weights: w },
-            scaled: [vec![0.0; n], vec![0.0; n], vec![0.0; n]],
+            weights,
+            scaled: [vec![0.0; m], vec![0.0; m], vec![0.0; m]],
         }
     }
 
-    /// The next iterate from `x` and `x_tilde`, in place of `x`.
+    /// The next iterate from `x` and `x_tilde`, in place of `x`: the scheme's for the iterated
+    /// entries, the image for the others.
     fn advance(&mut self, x: &mut [f64], x_tilde: &[f64]) {
         let [xs, xts, next] = &mut self.scaled;
-        self.scaling.scale(x, xs);
-        self.scaling.scale(x_tilde, xts);
+        let w = &self.weights;
+        for (k, &i) in self.iterated.iter().enumerate() {
+            xs[k] = x[i] * w[k];
+            xts[k] = x_tilde[i] * w[k];
+        }
         match (&mut self.fallback, self.on_fallback) {
             (Some(f), true) => f.next(xs, xts, next),
             _ => self.accelerator.next(xs, xts, next),
         }
-        self.scaling.unscale(next, x);
+        x.copy_from_slice(x_tilde);
+        for (k, &i) in self.iterated.iter().enumerate() {
+            x[i] = next[k] / w[k];
+        }
     }
 
     /// An instant starts at `x`.
@@ -163,7 +181,10 @@ impl Interface {
         let Some(f) = self.fallback.as_mut() else { return false };
         self.on_fallback = true;
         f.begin();
-        x.copy_from_slice(&self.start);
+        // The iterated entries start again; the positions are the latest images already.
+        for &i in &self.iterated {
+            x[i] = self.start[i];
+        }
         self.accelerator = self.settings.build(&self.ranges);
         true
     }
@@ -636,6 +657,58 @@ impl Marcher {
 mod tests {
     use super::*;
     use crate::coupling::{Fallback, Scheme};
+
+    /// The wheels' positions are not iterated: every iterate carries the vehicle's latest
+    /// positions, so an accelerator cannot move a wheel off its rail. A contact of four wheels
+    /// on a rail that ends at x = 10 m (off it: no rail deflection), gain -3 on it, the train
+    /// moving 0.4 m per instant: every iterate's positions equal their image and every
+    /// instant converges to the exact force on the rail, also the instants the first iterate's
+    /// stale positions would put a wheel past the rail's end.
+    #[test]
+    fn positions_pass_through_and_the_contact_converges_on_the_rail() {
+        let n = 4;
+        let ports = [tttz_protocol::PortSpec::new(tttz_protocol::ports::WHEEL_RAIL_FORCE, n), tttz_protocol::PortSpec::new(tttz_protocol::ports::WHEEL_POSITION, n)];
+        // Relaxed (a user's choice): a scheme that iterated the positions would leave them
+        // behind their image.
+        let settings = CouplingSettings { relaxation: 0.5, ..CouplingSettings::contact_default() };
+        let mut interface = Interface::new(settings, &ports, 2e-4);
+        let (load, gain, rail_end) = (7e4, 3.0, 10.0);
+        // The vehicle's forces from the iterate: the rail under a wheel deflects with the force
+        // on it (the gain) if the track has the wheel on it.
+        let image = |x: &[f64], at: &[f64]| -> Vec<f64> {
+            let mut y = vec![0.0; 2 * n];
+            for i in 0..n {
+                let on_rail = x[n + i] <= rail_end;
+                y[i] = load * (1.0 + 0.01 * i as f64) - if on_rail { gain * (x[i] - load / 4.0) } else { 0.0 };
+                y[n + i] = at[i];
+            }
+            y
+        };
+        let mut x: Vec<f64> = (0..2 * n).map(|i| if i < n { load } else { -2.5 * (i - n) as f64 }).collect();
+        for instant in 1..=20 {
+            let at: Vec<f64> = (0..n).map(|i| 0.4 * instant as f64 - 2.5 * i as f64).collect();
+            interface.begin(&x);
+            let mut k = 0;
+            let xt = loop {
+                k += 1;
+                let xt = image(&x, &at);
+                if interface.convergence.is_converged(interface.convergence.residual(&x, &xt)) {
+                    break xt;
+                }
+                assert!(k < 100, "instant {instant}: no convergence");
+                interface.advance(&mut x, &xt);
+                assert_eq!(&x[n..], &at[..], "instant {instant}, iteration {k}: the positions are the image's");
+            };
+            interface.end();
+            for i in 0..n {
+                // On the rail: f = b - g (f - load/4), so f = (b + g load/4) / (1 + g).
+                let b = load * (1.0 + 0.01 * i as f64);
+                let exact = if at[i] <= rail_end { (b + gain * load / 4.0) / (1.0 + gain) } else { b };
+                assert!((xt[i] - exact).abs() <= 1e-6 * exact, "instant {instant}, wheel {i}: {} against {exact}", xt[i]);
+            }
+            x = xt;
+        }
+    }
 
     /// A contact whose fixed-point gain is -3 (the spatial car's lateral contact, see
     /// `block_broyden`): undamped Gauss-Seidel diverges; the fallback, Aitken, takes over from

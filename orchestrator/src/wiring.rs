@@ -63,6 +63,15 @@ pub fn shared_ports(producer: &[PortSpec], consumer: &[PortSpec]) -> Vec<PortSpe
     consumer.iter().filter(|c| producer.iter().any(|p| p.name == c.name)).cloned().collect()
 }
 
+/// Whether the coupling iterates a port's entries. Positions (where each wheel is) are not
+/// iterated: the vehicle gives them exactly, independent of the other entries, so the next
+/// iterate takes them from the latest image as they are. An accelerator that mixed them with
+/// the forces could move a wheel by its learned cross terms (off the track: no rail under it,
+/// a spurious fixed point at 1.8 MN), and untested entries would never call it back.
+pub fn iterated(port: &PortSpec) -> bool {
+    ports::flow_of(&port.name).map(|f| f.quantity) != Some(Quantity::Position)
+}
+
 /// Scaling weight and convergence-test flag of each entry of an interface vector. Velocities
 /// are weighted by `dt/2`, the displacement change a velocity change makes over one
 /// average-acceleration Newmark step, and are not tested (they follow the displacement).

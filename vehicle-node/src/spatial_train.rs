@@ -362,15 +362,28 @@ impl SpatialTrain {
         Ok(contacts)
     }
 
-    fn check_divergence(&self, t: f64) -> Result<(), SolverError> {
+    fn check_divergence(&self, t: f64, s: &State) -> Result<(), SolverError> {
         let ratio = self.section.divergence_force_ratio;
         for (j, c) in self.contacts.iter().enumerate() {
             for side in 0..2 {
                 let (f, load) = (c.wheels[side].rail_vertical, self.static_load[2 * j + side]);
                 if f > ratio * load {
+                    let w = &c.wheels[side];
+                    let d = &self.model.wheelsets[j].dofs;
+                    // Where the wheel was: what tells a flange impact from a deep tread contact.
+                    let state = format!(
+                        "at x = {:.2} m, shifted {:.2} mm toward its flange, contact angle {:.1} deg, approach {:.3} mm, lateral load {:.0} N; wheelset lateral {:.2} mm, yaw {:.2} mrad",
+                        self.position(j, t),
+                        1e3 * w.shift,
+                        w.angle.to_degrees(),
+                        1e3 * w.approach,
+                        w.rail_lateral,
+                        1e3 * s.u[d.y],
+                        1e3 * s.u[d.yaw]
+                    );
                     return Err(SolverError::Diverged {
                         t,
-                        reason: format!("wheel {} (car {}) carries {f:.0} N, more than {ratio} times its static load of {load:.0} N (vehicle.divergence_force_ratio); a smaller run.dt_r or run.n_tm, or a softer interfaces.support_stiffness_per_area, may help", 2 * j + side, self.model.wheelsets[j].car),
+                        reason: format!("wheel {} (car {}) carries {f:.0} N, more than {ratio} times its static load of {load:.0} N (vehicle.divergence_force_ratio), {state}; a smaller run.dt_r or run.n_tm, or a softer interfaces.support_stiffness_per_area, may help", 2 * j + side, self.model.wheelsets[j].car),
                     });
                 }
             }
@@ -481,7 +494,7 @@ impl Solver for SpatialTrain {
             s1
         };
         self.contacts = contacts;
-        let fault = if dt != 0.0 { newton_fault.or_else(|| self.check_divergence(t).err()) } else { None };
+        let fault = if dt != 0.0 { newton_fault.or_else(|| self.check_divergence(t, &state).err()) } else { None };
         let nw = 2 * self.model.wheelsets.len();
         for (j, c) in self.contacts.iter().enumerate() {
             for side in 0..2 {

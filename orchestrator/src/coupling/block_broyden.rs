@@ -48,7 +48,10 @@ const RESTART_AFTER: usize = 25;
 /// flange branch of the contact, where a second, spurious fixed point exists (a wheel at
 /// 1.87 MN pushing its rail aside, accepted in the spatial default study's third passage; the
 /// records up to the step before were smooth at 70-80 kN). Not in the first two instants (the
-/// static start and the first step), whose first iterates are no prediction.
+/// static start and the first step), whose first iterates are no prediction. (Later found: the
+/// blocks then held the wheels' positions too, and a learned block moved a wheel off its rail,
+/// a spurious fixed point at 1.8 MN; positions now pass through the iteration,
+/// `crate::wiring::iterated`. That may have been the 1.87 MN case too; the region stays.)
 const TRUST_RADIUS: f64 = 0.5;
 
 pub struct BlockBroyden {

@@ -10,8 +10,10 @@
 //! - [`iqn_ils`]: interface quasi-Newton with inverse Jacobian from a least-squares model
 //!   (Degroote, Bathe and Vierendeels 2009), reusing previous instants' columns.
 //!
-//! All schemes work on a scaled vector (see [`Scaling`]) so that displacements and velocities
-//! weigh alike in the least-squares problems.
+//! All schemes work on a scaled vector (`crate::wiring::weights`: velocities times `dt/2`, the
+//! displacement change a velocity change makes over one Newmark step) so that displacements
+//! and velocities weigh alike in the least-squares problems, and on the iterated entries only:
+//! positions, which the vehicle gives exactly, are passed through (`crate::wiring::iterated`).
 
 pub mod aitken;
 pub mod block_broyden;
@@ -204,26 +206,6 @@ pub trait Accelerator {
     fn next(&mut self, x: &[f64], x_tilde: &[f64], next: &mut [f64]);
     /// The instant converged; its information may be kept for the next instants.
     fn end(&mut self);
-}
-
-/// Entry-wise weights that make the iterated quantities commensurable (e.g. velocities times
-/// `beta dt / gamma`, the displacement a Newmark step makes of a velocity change).
-#[derive(Debug, Clone)]
-pub struct Scaling {
-    pub weights: Vec<f64>,
-}
-
-impl Scaling {
-    pub fn scale(&self, x: &[f64], out: &mut [f64]) {
-        for ((o, v), w) in out.iter_mut().zip(x).zip(&self.weights) {
-            *o = v * w;
-        }
-    }
-    pub fn unscale(&self, x: &[f64], out: &mut [f64]) {
-        for ((o, v), w) in out.iter_mut().zip(x).zip(&self.weights) {
-            *o = v / w;
-        }
-    }
 }
 
 /// Iteration counts of one interface over a run.

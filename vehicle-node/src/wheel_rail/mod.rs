@@ -31,6 +31,10 @@ pub struct WheelForces {
     /// Normal force, N (0: out of contact), and the contact angle, rad, with the roll.
     pub normal: f64,
     pub angle: f64,
+    /// The wheel's lateral shift on its rail, m (toward its flange positive), and the
+    /// approach of wheel and rail along the normal, m (positive: compressed).
+    pub shift: f64,
+    pub approach: f64,
     /// The creep forces in the contact's frame.
     pub creep: CreepForces,
     /// The loads on the rail: vertical (N, down), lateral (N, right) at the head, and the
@@ -130,6 +134,8 @@ impl WheelRail {
             out.wheels[side] = WheelForces {
                 normal,
                 angle,
+                shift: -s * e,
+                approach: dz * cs,
                 creep: forces,
                 rail_vertical: -f[2],
                 rail_lateral: -f[1],

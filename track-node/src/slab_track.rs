@@ -290,10 +290,19 @@ impl Solver for SlabTrack {
         let (positions, rest) = rest.split_at(nw);
         let (lateral_in, soil_in) = rest.split_at(if self.lateral.is_some() { 2 * nw } else { 0 });
         self.load.iter_mut().for_each(|f| *f = 0.0);
+        // A wheel off the rails can only be a wrong input (the check keeps every wheel on them
+        // for the whole run): its load would be dropped and its rail read as undeflected,
+        // which a wheel-rail contact answers with an absurd force. Raised if accepted.
+        let mut off_rails = None;
         for (i, (&f, &x)) in forces.iter().zip(positions).enumerate() {
-            if let Some(w) = self.mesh.rails[i % 2].interpolation(x, 0.0) {
-                for (dof, c) in w {
-                    self.load[dof] += f * c;
+            match self.mesh.rails[i % 2].interpolation(x, 0.0) {
+                Some(w) => {
+                    for (dof, c) in w {
+                        self.load[dof] += f * c;
+                    }
+                }
+                None => {
+                    off_rails.get_or_insert((i, x, f));
                 }
             }
         }
@@ -349,6 +358,13 @@ impl Solver for SlabTrack {
         }
         let sample = self.sample(self.history.trial());
         self.history.set_trial(t, sample);
+        if let Some((i, x, f)) = off_rails {
+            let rail = &self.mesh.rails[i % 2];
+            self.history.set_trial_fault(SolverError::Upstream {
+                port: WHEEL_POSITION.into(),
+                reason: format!("wheel {i} at x = {x:.3} m (t = {t:.6} s, {f:.0} N) is off the rails, which run from {} to {} m", rail.x_min(), rail.x_max()),
+            });
+        }
         Ok(())
     }
 
@@ -467,6 +483,20 @@ mod tests {
         // Equilibrium: the supports carry both wheel loads.
         let reaction = track.support_reaction(track.trial_state(), &vec![0.0; ns]);
         assert!((reaction - 2.0 * p).abs() < 1e-6 * p, "reaction {reaction}");
+    }
+
+    /// A wheel position off the rails is a fault of the trial: an iterate may carry one, an
+    /// accepted step may not (its load would be dropped and its rail read as undeflected).
+    #[test]
+    fn a_wheel_off_the_rails_fails_the_accepted_step() {
+        let mut track = SlabTrack::new(&setup("x_start = -30.0\nlength = 60.0\nmonitors = []\n", "track_soil_exchange = \"displacement\"\n", 2), true).unwrap();
+        let out = static_trial(&mut track, &[7e4, 7e4], &[0.0, 31.0]);
+        assert_eq!(out[1], 0.0, "no rail under the wheel: no deflection");
+        let e = track.accept().unwrap_err().to_string();
+        assert!(e.contains("wheel_position") && e.contains("wheel 1 at x = 31.000 m") && e.contains("from -30 to 30 m"), "{e}");
+        // On the rails the same trial is sound.
+        static_trial(&mut track, &[7e4, 7e4], &[0.0, 29.0]);
+        track.accept().unwrap();
     }
 
     #[test]

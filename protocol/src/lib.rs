@@ -26,7 +26,7 @@ mod error;
 pub use error::ProtocolError;
 pub use messages::{
     CheckReport, Command, CommandHeader, ControlBody, ControlReply, ControlRequest, FieldError, NodeHello, NodeInfo,
-    Cells, PortSpec, Records, ReplyBody, ReplyHeader, RestReport, Series, SettleReport, SettleRequest, Setup,
+    Cells, MixedCell, PortSpec, Records, ReplyBody, ReplyHeader, RestReport, Series, SettleReport, SettleRequest, Setup,
     StudyReply, StudyRequest,
 };
 pub use role::Role;
@@ -35,4 +35,4 @@ pub use services::RunId;
 /// Version of the wire protocol. A node whose hello carries another version is refused.
 ///
 /// Bump it whenever a header layout, a control message or the message order changes.
-pub const PROTOCOL_VERSION: u32 = 7;
+pub const PROTOCOL_VERSION: u32 = 8;

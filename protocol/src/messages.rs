@@ -319,6 +319,20 @@ pub struct Cells {
     /// surface, m.
     pub column: Vec<u32>,
     pub columns: Vec<[f64; 2]>,
+    /// The cells that lie in more than one layer, each with its layers' volume fractions (the
+    /// soil's graded material assignment); a cell not listed lies wholly in its `layer`. Empty
+    /// when the soil takes each cell's material at its centroid. Version 8.
+    #[serde(default)]
+    pub mixed: Vec<MixedCell>,
+}
+
+/// A cell that several layers share: `layers[i]` (indices into `Cells.layers`) holds the
+/// volume fraction `fractions[i]` of it; the fractions are positive and sum to 1.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct MixedCell {
+    pub cell: u32,
+    pub layers: Vec<u16>,
+    pub fractions: Vec<f64>,
 }
 
 /// One named segment of a node's input or output vector.

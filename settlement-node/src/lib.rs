@@ -5,6 +5,7 @@
 //! - [`cycles`]: load cycles per bogie from a deviator-stress history (section 3.3);
 //! - [`layerwise`]: settlement by summation over depth per surface column (Eqs. 10a, 11b);
 //! - [`jump_step`]: the adaptive jump step, Eq. 13 and section 4.1 Steps 3-4;
+//! - [`parts`]: elements shared by several layers split into their layers' parts;
 //! - [`node`]: the solver the node serves (`model = "li_selig"`).
 
 pub mod cycles;
@@ -12,6 +13,7 @@ pub mod jump_step;
 pub mod layerwise;
 pub mod li_selig;
 pub mod node;
+pub mod parts;
 
 use tttz_node::{Factory, Solver, SolverError};
 use tttz_protocol::{CheckReport, Role, Setup};

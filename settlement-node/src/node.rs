@@ -25,8 +25,9 @@ use tttz_protocol::{CheckReport, NodeInfo, PortSpec, Records, SettleReport, Sett
 
 use crate::cycles::{bogie_cycles, representative_stress};
 use crate::jump_step::{Accumulation, JumpSettings};
-use crate::layerwise::{Cell, Columns};
+use crate::layerwise::Columns;
 use crate::li_selig::{Hardening, LiSelig};
+use crate::parts::{CellLayers, Parts};
 
 /// `[settlement]` of the scenario.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -45,6 +46,9 @@ pub struct SettlementSection {
     pub hardening: Hardening,
     /// Wheelsets per bogie (CRH2: 2); consecutive wheelsets, front first, form the bogies.
     pub wheelsets_per_bogie: usize,
+    /// `graded` (default): an element the soil describes as shared by several layers settles
+    /// as the sum of its layers' parts ([`crate::parts`]); `centroid`: as its centroid's layer.
+    pub cell_layers: CellLayers,
     /// The layers the scenario names (the others keep their defaults): each must be one the
     /// soil has.
     #[serde(skip)]
@@ -88,6 +92,7 @@ impl Default for SettlementSection {
             total_cycles: j.total_cycles,
             hardening: j.hardening,
             wheelsets_per_bogie: 2,
+            cell_layers: CellLayers::default(),
             given: Vec::new(),
         }
     }
@@ -126,9 +131,13 @@ impl SettlementSection {
 
 pub struct Settlement {
     section: SettlementSection,
-    /// Per element: its Li-Selig model, centroid x, m.
-    models: Vec<LiSelig>,
+    /// Per element: its centroid layer's Li-Selig model (for the reported stress), centroid x, m.
+    element_models: Vec<LiSelig>,
     x: Vec<f64>,
+    /// The elements' parts (one per element and layer it holds) and each part's Li-Selig
+    /// model: the cells of the summation over depth.
+    parts: Parts,
+    models: Vec<LiSelig>,
     columns: Columns,
     column_xy: Vec<[f64; 2]>,
     layer_names: Vec<String>,
@@ -137,8 +146,8 @@ pub struct Settlement {
     times: Vec<f64>,
     samples: Vec<f32>,
     pending: Option<(f64, Vec<f64>)>,
-    /// Strain and N_p: changed only by `settle`, which ends the passage, so it is also the
-    /// committed state a checkpoint carries.
+    /// Strain per part and N_p: changed only by `settle`, which ends the passage, so it is also
+    /// the committed state a checkpoint carries.
     state: Accumulation,
 }
 
@@ -146,7 +155,10 @@ pub struct Settlement {
 struct Plan {
     section: SettlementSection,
     port: PortSpec,
+    parts: Parts,
+    /// Per part, and per element (its centroid's layer).
     models: Vec<LiSelig>,
+    element_models: Vec<LiSelig>,
     memory_bytes: u64,
 }
 
@@ -170,15 +182,13 @@ impl Plan {
         if let Some(name) = section.given.iter().find(|g| !cells.layers.contains(g)) {
             return Err(SolverError::config(format!("settlement.layers.{name}"), format!("the soil has no layer `{name}`; its layers: {}", cells.layers.join(", "))));
         }
-        let mut models = Vec::with_capacity(n);
-        for &l in &cells.layer {
-            let name = cells.layers.get(l as usize).ok_or_else(|| SolverError::Upstream { port: SOIL_DEVIATOR_STRESS.into(), reason: format!("cell layer {l} has no name") })?;
-            let model = section
-                .layers
-                .get(name)
-                .ok_or_else(|| SolverError::config(format!("settlement.layers.{name}"), "no Li-Selig parameters for this soil layer"))?;
-            models.push(*model);
-        }
+        let model_of = |l: usize| -> Result<LiSelig, SolverError> {
+            let name = cells.layers.get(l).ok_or_else(|| SolverError::Upstream { port: SOIL_DEVIATOR_STRESS.into(), reason: format!("cell layer {l} has no name") })?;
+            section.layers.get(name).copied().ok_or_else(|| SolverError::config(format!("settlement.layers.{name}"), "no Li-Selig parameters for this soil layer"))
+        };
+        let element_models = cells.layer.iter().map(|&l| model_of(l as usize)).collect::<Result<Vec<_>, _>>()?;
+        let parts = Parts::new(cells, section.cell_layers).map_err(|reason| SolverError::Upstream { port: SOIL_DEVIATOR_STRESS.into(), reason })?;
+        let models = parts.cells.iter().map(|c| model_of(c.layer)).collect::<Result<Vec<_>, _>>()?;
         // The passage's bogies from the vehicle's wheels (left and right per wheelset).
         if let Some(wheels) = setup.upstream.iter().find(|p| p.name == WHEEL_RAIL_FORCE) {
             let wheelsets = wheels.len / 2;
@@ -188,9 +198,9 @@ impl Plan {
         }
         // The passage's stress samples (f32 per element and soil step) and the per-element state.
         let steps = if setup.dt > 0.0 { (setup.duration / setup.dt).ceil() + 2.0 } else { 2.0 };
-        let memory_bytes = (4.0 * steps * n as f64 + 200.0 * n as f64) as u64 + section::PROCESS_BYTES;
+        let memory_bytes = (4.0 * steps * n as f64 + 200.0 * parts.len() as f64) as u64 + section::PROCESS_BYTES;
         section::fits_in_memory("settlement", || format!("stress record of {n} elements over {steps:.0} soil steps"), memory_bytes as f64, Some("a shorter run.duration or a coarser soil mesh"))?;
-        Ok(Plan { section, port, models, memory_bytes })
+        Ok(Plan { section, port, parts, models, element_models, memory_bytes })
     }
 }
 
@@ -198,6 +208,7 @@ impl Plan {
 pub fn check(setup: &Setup) -> Result<CheckReport, SolverError> {
     let plan = Plan::new(setup)?;
     let n = plan.port.len;
+    let graded = plan.parts.len() - n;
     Ok(CheckReport {
         model: "li_selig".into(),
         dofs: 0,
@@ -206,33 +217,40 @@ pub fn check(setup: &Setup) -> Result<CheckReport, SolverError> {
         inputs: vec![PortSpec::new(SOIL_DEVIATOR_STRESS, n)],
         outputs: vec![],
         interface_keys: Some(vec![]),
-        notes: vec![format!("{n} soil elements; threshold {} mm, up to {} cycles per jump step, {} in all", plan.section.threshold * 1e3, plan.section.max_cycles_per_step, plan.section.total_cycles)],
+        notes: vec![format!(
+            "{n} soil elements ({} parts: {graded} more for elements shared by layers); threshold {} mm, up to {} cycles per jump step, {} in all",
+            plan.parts.len(),
+            plan.section.threshold * 1e3,
+            plan.section.max_cycles_per_step,
+            plan.section.total_cycles
+        )],
     })
 }
 
 impl Settlement {
     pub fn new(setup: &Setup) -> Result<Self, SolverError> {
-        let Plan { section, port, models, .. } = Plan::new(setup)?;
+        let Plan { section, port, parts, models, element_models, .. } = Plan::new(setup)?;
         let cells = port.cells.as_ref().expect("checked by the plan");
-        let n = port.len;
-        let cell_list: Vec<Cell> = (0..n).map(|e| Cell { column: cells.column[e] as usize, height: cells.heights[e], layer: cells.layer[e] as usize }).collect();
-        let columns = Columns::new(&cell_list, cells.layers.len());
+        let columns = Columns::new(&parts.cells, cells.layers.len());
         Ok(Settlement {
-            models,
+            element_models,
             x: port.points.iter().map(|p| p[0]).collect(),
+            state: Accumulation::new(parts.len()),
+            parts,
+            models,
             columns,
             column_xy: cells.columns.clone(),
             layer_names: cells.layers.clone(),
             times: Vec::new(),
             samples: Vec::new(),
             pending: None,
-            state: Accumulation::new(n),
             section,
         })
     }
 
+    /// Elements.
     fn n(&self) -> usize {
-        self.models.len()
+        self.element_models.len()
     }
 
     /// When each wheelset passes `x`, by linear interpolation of its recorded positions (the
@@ -259,6 +277,7 @@ impl Settlement {
         let dt = (self.times[steps - 1] - self.times[0]) / (steps - 1) as f64;
         let per_bogie = self.section.wheelsets_per_bogie;
         let mut stress = vec![0.0; n];
+        let mut part_stress = vec![0.0; self.parts.len()];
         let mut peak_stress = vec![0.0; n];
         let mut cycles_per_passage = 0;
         let mut amplitudes_of = Vec::with_capacity(n);
@@ -277,7 +296,11 @@ impl Settlement {
             peak_stress[e] = history.iter().cloned().fold(0.0, f64::max);
             let amplitudes = bogie_cycles(&history, self.times[0], dt, &bogies);
             cycles_per_passage = cycles_per_passage.max(amplitudes.len());
-            stress[e] = representative_stress(&amplitudes, self.models[e].m);
+            stress[e] = representative_stress(&amplitudes, self.element_models[e].m);
+            // Each part weighs the element's cycles with its own layer's m (Eq. 13a).
+            for p in self.parts.of(e) {
+                part_stress[p] = if self.models[p].m == self.element_models[e].m { stress[e] } else { representative_stress(&amplitudes, self.models[p].m) };
+            }
             amplitudes_of.push(amplitudes);
         }
         // Every element's cycles, padded to the passage's most with NaN (protocol 7).
@@ -286,7 +309,7 @@ impl Settlement {
             row[..a.len()].copy_from_slice(a);
         }
         let settings = self.section.jump_settings();
-        let step = self.state.jump(&self.models, &stress, &self.columns, &settings);
+        let step = self.state.jump(&self.models, &part_stress, &self.columns, &settings);
         let settlement = self.state.settlement(&self.columns);
         Ok(SettleReport {
             cycles: step.cycles,
@@ -299,7 +322,7 @@ impl Settlement {
             settlement,
             layers: self.layer_names.clone(),
             layer_settlement: self.columns.layer_settlement(&self.state.strain),
-            strain: self.state.strain.clone(),
+            strain: self.parts.element_strain(&self.state.strain),
             stress,
             peak_stress,
             cycle_amplitudes,
@@ -315,7 +338,7 @@ impl Solver for Settlement {
             inputs: vec![PortSpec::new(SOIL_DEVIATOR_STRESS, self.n())],
             outputs: vec![],
             initial_output: vec![],
-            notes: vec![format!("{} soil elements in {} surface columns", self.n(), self.columns.n_columns())],
+            notes: vec![format!("{} soil elements ({} parts) in {} surface columns", self.n(), self.parts.len(), self.columns.n_columns())],
         }
     }
 
@@ -344,8 +367,8 @@ impl Solver for Settlement {
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError> {
         let (state, _): (Accumulation, usize) =
             bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| SolverError::Checkpoint { what: "settlement", reason: format!("cannot be read: {e}") })?;
-        if state.strain.len() != self.n() {
-            return Err(SolverError::Checkpoint { what: "settlement", reason: format!("holds {} elements, the soil has {}", state.strain.len(), self.n()) });
+        if state.strain.len() != self.parts.len() {
+            return Err(SolverError::Checkpoint { what: "settlement", reason: format!("holds {} cells, the soil's {} elements have {} parts", state.strain.len(), self.n(), self.parts.len()) });
         }
         self.state = state;
         Ok(())
@@ -365,6 +388,73 @@ impl Solver for Settlement {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use tttz_protocol::{Cells, MixedCell};
+
+    /// A settlement node over three elements of one column at x = 0 (the middle one 3/8 gravel
+    /// and 5/8 body; the soil's six layers), one bogie passing at 1 m/s, and a stress history with two load cycles of
+    /// different amplitudes; N_T = 1000 cycles in one jump step.
+    fn graded_node(cell_layers: &str) -> (Settlement, SettleReport) {
+        let cells = Cells {
+            heights: vec![0.5, 2.0, 1.5],
+            layer: vec![3, 2, 2],
+            layers: ["surface", "bed_bottom", "body", "gravel", "subsoil", "abutment"].map(String::from).to_vec(),
+            column: vec![0, 0, 0],
+            columns: vec![[0.0, 0.0]],
+            mixed: vec![MixedCell { cell: 1, layers: vec![2, 3], fractions: vec![0.625, 0.375] }],
+        };
+        let mut port = PortSpec::new(SOIL_DEVIATOR_STRESS, 3);
+        port.points = vec![[0.0, 0.0, 0.25], [0.0, 0.0, 1.5], [0.0, 0.0, 3.25]];
+        port.cells = Some(cells);
+        let setup = Setup {
+            dt: 0.01,
+            dt_r: 0.01,
+            n_tm: 1,
+            duration: 4.0,
+            model: "li_selig".into(),
+            section: format!("threshold = 1.0\ntotal_cycles = 1000\nmax_cycles_per_step = 1000\ncell_layers = \"{cell_layers}\"\n"),
+            interfaces: String::new(),
+            upstream: vec![port],
+        };
+        let mut node = Settlement::new(&setup).unwrap();
+        // Wheelsets at -1 and -3.5 m at t = 0 (front first), 1 m/s: over x = 0 at 1 and 3.5 s.
+        let times: Vec<f64> = (0..=400).map(|i| i as f64 * 0.01).collect();
+        let wheelset_x: Vec<f64> = times.iter().flat_map(|&t| [t - 1.0, t - 3.5]).collect();
+        let pulse = |t: f64, at: f64, top: f64| top * (-((t - at) / 0.2).powi(2)).exp();
+        for &t in &times {
+            let sd = pulse(t, 1.0, 40e3) + pulse(t, 3.5, 25e3);
+            node.trial(t, 0.01, &[sd, 0.8 * sd, 0.5 * sd], &mut []).unwrap();
+            node.commit().unwrap();
+        }
+        let report = node.settle(&SettleRequest { times, wheelset_x, wheelsets: 2 }).unwrap();
+        (node, report)
+    }
+
+    /// Graded: the mixed element settles as its layers' parts, each at the element's cycles
+    /// weighed with its own m (Eq. 13a) and Eq. 8's closed form; by centroid as its layer.
+    #[test]
+    fn a_mixed_element_settles_as_the_sum_of_its_layers_parts() {
+        let (node, graded) = graded_node("graded");
+        let (_, centroid) = graded_node("centroid");
+        assert_eq!(graded.cycles, 1000);
+        assert_eq!(graded.cycles_per_passage, 2);
+        let layers = default_layers();
+        let (gravel, body) = (layers["gravel"], layers["body"]);
+        let amplitudes = |e: usize| &graded.cycle_amplitudes[2 * e..2 * e + 2];
+        assert!((amplitudes(1)[0] - amplitudes(1)[1]).abs() > 1e3, "two different cycles: {:?}", amplitudes(1));
+        let eps = |l: &LiSelig, e: usize| l.strain(representative_stress(amplitudes(e), l.m), 1000.0);
+        let (top, bottom) = (0.5 * eps(&gravel, 0), 1.5 * eps(&body, 2));
+        let mixed = 2.0 * (0.375 * eps(&gravel, 1) + 0.625 * eps(&body, 1));
+        let rel = |a: f64, b: f64| (a - b).abs() / b;
+        assert!(rel(graded.settlement[0], top + mixed + bottom) < 1e-12, "{} against {}", graded.settlement[0], top + mixed + bottom);
+        assert!(rel(centroid.settlement[0], top + 2.0 * eps(&body, 1) + bottom) < 1e-12);
+        // The layers' shares hold the parts; the element's strain is its parts' mean.
+        assert!(rel(graded.layer_settlement[0][3], top + 2.0 * 0.375 * eps(&gravel, 1)) < 1e-12);
+        assert!(rel(graded.strain[1], mixed / 2.0) < 1e-12);
+        // The reported stress is the element's centroid layer's (body): the same either way.
+        assert_eq!(graded.stress, centroid.stress);
+        // The checkpoint carries the parts.
+        assert_eq!(node.state.strain.len(), 4);
+    }
 
     /// One parameter of a layer given alone keeps the layer's defaults for the rest (so a
     /// sweep can vary it); a layer without defaults must be given whole.

@@ -80,6 +80,46 @@ fn issue20_fast_path_recovers_known_parameters_within_its_estimate() {
     assert!(out.join("studies/verify-1/summary.json").is_file());
 }
 
+/// Graded Li-Selig layers (issue 18: `material_assignment = "gauss-points"`, the settlement
+/// node's default `cell_layers = "graded"`): the fast path's replay over the elements' parts
+/// reproduces the study, and weighs each part's cycles with its own layer's m: the body's m
+/// (1.40 instead of 1.16, in the body's parts of the wedge's cut elements too) from S at A and B.
+#[test]
+fn issue18_graded_layers_replay_their_study_and_recover_a_known_m() {
+    let s = Scratch::new("calibrate-graded");
+    let graded = |layers: &str| quick(60, layers).replace("wedge_end = 23.0\n", "wedge_end = 23.0\nmaterial_assignment = \"gauss-points\"\n");
+    assert_ne!(graded(""), quick(60, ""));
+    let truth_dir = s.dir.join("truth");
+    let truth_file = s.write("truth.toml", &graded("[settlement.layers.body]\nm = 1.40\n"));
+    let f = run(&truth_file, &truth_dir);
+    assert_eq!(f.code, Some(0), "{}", f.stderr);
+    let truth = last_step(&truth_dir);
+    let base = s.write("base.toml", &graded(""));
+    let file = s.write(
+        "calibration.toml",
+        &format!(
+            "base = \"{}\"\n\
+             [[parameter]]\nkey = \"settlement.layers.body.m\"\nbounds = [0.8, 2.5]\n\
+             [[target]]\noutput = \"settlement_a_mm\"\nvalue = {}\n\
+             [[target]]\noutput = \"settlement_b_mm\"\nvalue = {}\n",
+            base.display(),
+            truth["settlement_a_mm"],
+            truth["settlement_b_mm"]
+        ),
+    );
+    let out = s.dir.join("calibration");
+    let f = orchestrator(&["calibrate", file.to_str().unwrap(), "--out", out.to_str().unwrap()], Duration::from_secs(1200));
+    assert_eq!(f.code, Some(0), "{}\n{}", f.stdout, f.stderr);
+    let fit = &calibration(&out)["fits"][0];
+    assert!(fit["replay_check"].as_f64().unwrap() < 1e-6, "{fit}");
+    let v = fit["values"][0].as_f64().unwrap();
+    assert!((v / 1.40 - 1.0).abs() < 0.02, "fitted {v}, truth 1.40");
+    for t in fit["targets"].as_array().unwrap() {
+        let (moved, estimate) = (t["moved"].as_f64().unwrap(), t["estimate"].as_f64().unwrap());
+        assert!(moved.abs() <= estimate, "{}: the verifying study moved {moved:.3e}, more than the estimate {estimate:.3e}", t["name"]);
+    }
+}
+
 /// One static strength (body, 140 kPa) from S at B, every evaluation a full study.
 #[test]
 fn issue20_full_studies_recover_a_known_parameter() {

@@ -15,9 +15,10 @@ use std::path::{Path, PathBuf};
 
 use settlement_node::cycles::representative_stress;
 use settlement_node::jump_step::Accumulation;
-use settlement_node::layerwise::{Cell, Columns};
+use settlement_node::layerwise::Columns;
 use settlement_node::li_selig::LiSelig;
 use settlement_node::node::SettlementSection;
+use settlement_node::parts::Parts;
 use tttz_protocol::ports::SOIL_DEVIATOR_STRESS;
 use tttz_protocol::{Cells, Role};
 
@@ -79,35 +80,40 @@ impl CycleAmplitudes {
         Ok(CycleAmplitudes { per_element, values })
     }
 
-    /// Every element's representative stress for its model's m (`cycles::representative_stress`,
-    /// as the settlement node weighs them).
-    fn representative(&self, models: &[LiSelig]) -> Vec<f64> {
+    /// The representative stress (`cycles::representative_stress`, as the settlement node
+    /// weighs them) of each (element, Li-Selig m) of `of`: per element, or per part of the
+    /// graded layers.
+    fn representative(&self, of: impl Iterator<Item = (usize, f64)>) -> Vec<f64> {
         let mut row = Vec::with_capacity(self.per_element);
-        models
-            .iter()
-            .enumerate()
-            .map(|(e, model)| {
-                row.clear();
-                row.extend(self.values[e * self.per_element..(e + 1) * self.per_element].iter().copied().filter(|v| !v.is_nan()));
-                representative_stress(&row, model.m)
-            })
-            .collect()
+        of.map(|(e, m)| {
+            row.clear();
+            row.extend(self.values[e * self.per_element..(e + 1) * self.per_element].iter().copied().filter(|v| !v.is_nan()));
+            representative_stress(&row, m)
+        })
+        .collect()
     }
 }
 
-/// Every cell's Li-Selig model by its layer in `scenario`'s `[settlement]`.
-fn models_of(scenario: &Scenario, cells: &Cells) -> Result<(SettlementSection, Vec<LiSelig>), RunError> {
+/// The Li-Selig models of `scenario`'s `[settlement]`: every cell's by its (centroid's) layer,
+/// and the parts of the graded layers ([`Parts`]) with each part's.
+struct Models {
+    section: SettlementSection,
+    per_element: Vec<LiSelig>,
+    parts: Parts,
+    per_part: Vec<LiSelig>,
+}
+
+fn models_of(scenario: &Scenario, cells: &Cells) -> Result<Models, RunError> {
     let node = scenario.node(Role::Settlement).ok_or_else(|| ScenarioError { field: "settlement".into(), reason: "a calibration needs a study".into() })?;
     let section = SettlementSection::parse(&node.section).map_err(|e| crate::check::in_process_error(Role::Settlement, e))?;
-    let models = cells
-        .layer
-        .iter()
-        .map(|&l| {
-            let name = &cells.layers[l as usize];
-            section.layers.get(name).copied().ok_or_else(|| ScenarioError { field: format!("settlement.layers.{name}"), reason: "no Li-Selig parameters for this soil layer".into() })
-        })
-        .collect::<Result<_, _>>()?;
-    Ok((section, models))
+    let model = |l: usize| {
+        let name = &cells.layers[l];
+        section.layers.get(name).copied().ok_or_else(|| ScenarioError { field: format!("settlement.layers.{name}"), reason: "no Li-Selig parameters for this soil layer".into() })
+    };
+    let per_element = cells.layer.iter().map(|&l| model(l as usize)).collect::<Result<_, _>>()?;
+    let parts = Parts::new(cells, section.cell_layers).map_err(|reason| ScenarioError { field: "soil.model".into(), reason: format!("the soil's cells: {reason}") })?;
+    let per_part = parts.cells.iter().map(|c| model(c.layer)).collect::<Result<_, _>>()?;
+    Ok(Models { section, per_element, parts, per_part })
 }
 
 /// The cells the soil node of `scenario` describes on `soil_deviator_stress` (its `Check`).
@@ -153,10 +159,10 @@ impl StoredStudy {
             stresses.push(rows.iter().map(|row| row[col]).collect());
             levels.push(if i == 0 { 0.0 } else { outcome.records[i - 1].max_settlement_mm * 1e-3 });
         }
-        let models = models_of(&scenario, &cells)?.1;
+        let models = models_of(&scenario, &cells)?.per_element;
         // The cycles weighed with the study's own m must give its stored stresses (9 digits).
         for (c, (r, stored)) in cycles.iter().flatten().zip(outcome.records.iter().zip(&stresses)) {
-            let worst = c.representative(&models).iter().zip(stored).map(|(a, b): (&f64, &f64)| (a - b).abs() / b.abs().max(1.0)).fold(0.0, f64::max);
+            let worst = c.representative(models.iter().enumerate().map(|(e, l)| (e, l.m))).iter().zip(stored).map(|(a, b): (&f64, &f64)| (a - b).abs() / b.abs().max(1.0)).fold(0.0, f64::max);
             if !(worst < 1e-6) {
                 return Err(RunError::malformed(dir.join("settlement").join(format!("step-{:03}-cycles.parquet", r.step)), format!("its cycles weighed with the study's m differ from the stored stresses by {worst:.1e} (relative)")));
             }
@@ -189,22 +195,23 @@ impl StoredStudy {
 /// jump record per step (the settlement's fields; the dynamic ones stay 0) and the centre line.
 pub fn replay(stored: &StoredStudy, scenario: &Scenario, mapping: Mapping) -> Result<Outcome, RunError> {
     let cells = &stored.cells;
-    let n = cells.layer.len();
-    let (section, models) = models_of(scenario, cells)?;
-    // Another m weighs the passages' cycles differently (Eq. 13a's representative stress).
-    let reweighed: Option<Vec<Vec<f64>>> = match models.iter().zip(&stored.m).position(|(l, &m)| l.m != m) {
-        None => None,
-        Some(e) => {
+    let Models { section, parts, per_part: models, .. } = models_of(scenario, cells)?;
+    let n = parts.len();
+    // Another m (or a graded part of another layer) weighs the passages' cycles differently
+    // (Eq. 13a's representative stress).
+    let reweighed: Option<Vec<Vec<f64>>> = match models.iter().zip(&parts.element).position(|(l, &e)| l.m != stored.m[e]) {
+        None if parts.one_per_element() => None,
+        None => Some(stored.stresses.iter().map(|s| parts.element.iter().map(|&e| s[e]).collect()).collect()),
+        Some(p) => {
             let cycles = stored.cycles.as_ref().ok_or_else(|| ScenarioError {
-                field: format!("settlement.layers.{}.m", cells.layers[cells.layer[e] as usize]),
+                field: format!("settlement.layers.{}.m", cells.layers[parts.cells[p].layer]),
                 reason: format!("{} stored no load-cycle amplitudes (settlement/step-KKK-cycles.parquet, written since protocol 7), which the fast path needs to vary m: run the study again or use method = \"full\"", stored.dir.display()),
             })?;
-            Some(cycles.iter().map(|c| c.representative(&models)).collect())
+            Some(cycles.iter().map(|c| c.representative(parts.element.iter().zip(&models).map(|(&e, l)| (e, l.m)))).collect())
         }
     };
     let stresses = reweighed.as_deref().unwrap_or(&stored.stresses);
-    let list: Vec<Cell> = (0..n).map(|e| Cell { column: cells.column[e] as usize, height: cells.heights[e], layer: cells.layer[e] as usize }).collect();
-    let columns = Columns::new(&list, cells.layers.len());
+    let columns = Columns::new(&parts.cells, cells.layers.len());
     let settings = section.jump_settings();
     let mut acc = Accumulation::new(n);
     let mut stress = vec![0.0; n];

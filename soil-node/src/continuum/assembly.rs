@@ -9,7 +9,7 @@ use tttz_numerics::hex8;
 use tttz_numerics::sparse::{linear_combination, Csc, Triplets};
 
 use super::absorbing_boundary::add_viscous_spring_boundaries;
-use super::mesh::{zone_at, MaterialAssignment, Mesh};
+use super::mesh::{gauss_point_zones, MaterialAssignment, Mesh};
 use super::section::ContinuumSection;
 
 /// The assembled system, before the track's support springs. The damping is
@@ -36,10 +36,7 @@ pub fn assemble(s: &ContinuumSection, mesh: &Mesh) -> Result<Assembled, SolverEr
         // Each Gauss point's material: the element's zone, or (graded) the zone at the point.
         let mats = match g.material_assignment {
             MaterialAssignment::Centroid => [s.materials.of(mesh.zones[e]); 8],
-            MaterialAssignment::GaussPoints => hex8::GAUSS_POINTS.map(|p| {
-                let at = hex8::point(&x, p);
-                s.materials.of(zone_at(g, at[0], at[2]))
-            }),
+            MaterialAssignment::GaussPoints => gauss_point_zones(g, &x).map(|(z, _)| s.materials.of(z)),
         };
         let ds = mats.map(|m| hex8::elasticity(m.youngs_modulus, m.poisson));
         let (ke, dets) = hex8::stiffness_graded(&x, &ds);

@@ -10,10 +10,12 @@
 //! subgrade bed, subgrade body, and the subsoil below the embankment. The wedge's sloped face
 //! cuts through elements, so by centroid it is a staircase of elements; with
 //! [`MaterialAssignment::GaussPoints`] the stiffness and mass take each Gauss point's material
-//! (the element's zone, its Li-Selig layer, stays its centroid's).
+//! (the element's zone stays its centroid's; the settlement node receives its zones' volume
+//! fractions, [`Mesh::mixed`], and grades its Li-Selig layers, `[settlement] cell_layers`).
 
 use serde::{Deserialize, Serialize};
 use tttz_node::{section, SolverError};
+use tttz_numerics::hex8;
 
 /// Material zones, in the order of [`Zone::ALL`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -85,8 +87,8 @@ pub enum MaterialAssignment {
     Centroid,
     /// The zone of each of its 2x2x2 Gauss points for the stiffness and the mass, so an element
     /// the wedge's face cuts is partly gravel (graded in eighths); the stress operator takes the
-    /// volume-weighted mean elasticity. Only the stiffness sees the finer boundary: the element's
-    /// Li-Selig layer is still its centroid's.
+    /// volume-weighted mean elasticity. The element's zone stays its centroid's; the settlement
+    /// node gets its zones' fractions ([`Mesh::mixed`]) and grades the Li-Selig layers alike.
     GaussPoints,
 }
 
@@ -209,6 +211,11 @@ pub struct Mesh {
     pub column: Vec<u32>,
     /// (x, y) of each column at its surface, m.
     pub column_xy: Vec<[f64; 2]>,
+    /// With [`MaterialAssignment::GaussPoints`]: the elements whose Gauss points lie in more
+    /// than one zone, each with its zones' volume fractions (by the points' Jacobian
+    /// determinants, the weights the stiffness and mass integrate with), for the settlement's
+    /// graded layers; empty by centroid.
+    pub mixed: Vec<(usize, Vec<(Zone, f64)>)>,
     /// Top-surface node rows: for each x plane, the node ids across the embankment top.
     top_rows: Vec<Vec<usize>>,
     xs: Vec<f64>,
@@ -331,7 +338,11 @@ impl Mesh {
         }
         let top_rows = (0..=nx).map(|ix| emb_rows[0].iter().map(|&c| id(ix, c)).collect()).collect();
         let top_ys = s.iter().map(|si| si * g.top_half_width).collect();
-        Mesh { nodes, elements, zones, boundary, column, column_xy, top_rows, xs, top_ys }
+        let mut mesh = Mesh { nodes, elements, zones, boundary, column, column_xy, mixed: Vec::new(), top_rows, xs, top_ys };
+        if g.material_assignment == MaterialAssignment::GaussPoints {
+            mesh.mixed = (0..mesh.elements.len()).filter_map(|e| mixed_zones(&gauss_point_zones(g, &mesh.element_coordinates(e))).map(|f| (e, f))).collect();
+        }
+        mesh
     }
 
     /// Height of element `e` (mean depth of its bottom face minus that of its top face), m.
@@ -380,6 +391,28 @@ fn quad_area(nodes: &[[f64; 3]], p: [usize; 4]) -> f64 {
     let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
     let norm = |c: [f64; 3]| (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
     0.5 * (norm(cross(v(0, 1), v(0, 2))) + norm(cross(v(0, 2), v(0, 3))))
+}
+
+/// The zone of each Gauss point of an element with corners `x` and the point's volume (its
+/// Jacobian determinant), m³: what the graded assignment samples.
+pub fn gauss_point_zones(g: &Geometry, x: &[[f64; 3]; 8]) -> [(Zone, f64); 8] {
+    hex8::GAUSS_POINTS.map(|p| {
+        let at = hex8::point(x, p);
+        (zone_at(g, at[0], at[2]), hex8::strain_matrix(x, p).1)
+    })
+}
+
+/// The zones' volume fractions of an element from its Gauss points, in the order of
+/// [`Zone::ALL`]; None if all its points lie in one zone.
+fn mixed_zones(points: &[(Zone, f64); 8]) -> Option<Vec<(Zone, f64)>> {
+    if points.iter().all(|p| p.0 == points[0].0) {
+        return None;
+    }
+    let volume: f64 = points.iter().map(|p| p.1).sum();
+    Some(Zone::ALL.iter().filter_map(|&z| {
+        let v: f64 = points.iter().filter(|p| p.0 == z).map(|p| p.1).sum();
+        (v > 0.0).then(|| (z, v / volume))
+    }).collect())
 }
 
 /// The zone of a point of the embankment or ground.
@@ -446,5 +479,42 @@ mod tests {
         // The counts from the geometry alone are the mesh's.
         let c = g.counts();
         assert_eq!((c.nodes as usize, c.elements as usize), (m.nodes.len(), m.elements.len()));
+        assert!(m.mixed.is_empty(), "by centroid no element is mixed");
+    }
+
+    /// The graded assignment's zone fractions: positive, summing to 1, only where the wedge's
+    /// face (or another zone boundary) cuts an element, and the wedge's gravel volume they give
+    /// is closer to the exact one than the centroids' staircase.
+    #[test]
+    fn graded_fractions_measure_the_wedge() {
+        let g = Geometry { x_min: -5.0, x_max: 30.0, element_x: 1.0, material_assignment: MaterialAssignment::GaussPoints, ..Default::default() };
+        let m = Mesh::new(&g);
+        assert!(!m.mixed.is_empty());
+        let volume = |e: usize| -> f64 { gauss_point_zones(&g, &m.element_coordinates(e)).iter().map(|p| p.1).sum() };
+        let mut fraction = vec![None; m.elements.len()];
+        for (e, f) in &m.mixed {
+            assert!(f.len() >= 2 && f.iter().all(|p| p.1 > 0.0), "element {e}: {f:?}");
+            assert!((f.iter().map(|p| p.1).sum::<f64>() - 1.0).abs() < 1e-12);
+            assert!(f.iter().any(|p| p.0 == m.zones[*e]) || f.len() > 1);
+            fraction[*e] = Some(f.iter().find(|p| p.0 == Zone::Gravel).map_or(0.0, |p| p.1));
+        }
+        let (mut graded, mut centroid) = (0.0, 0.0);
+        for e in 0..m.elements.len() {
+            let whole = if m.zones[e] == Zone::Gravel { 1.0 } else { 0.0 };
+            centroid += whole * volume(e);
+            graded += fraction[e].unwrap_or(whole) * volume(e);
+        }
+        // Exact: ∫ reach(z) · 2 (b0 + slope z) dz from the surface layer's bottom to the base.
+        let ([s0, _, h], (x0, x1)) = (g.layer_bottoms, (g.wedge_start, g.wedge_end));
+        let n = 100_000;
+        let exact: f64 = (0..n)
+            .map(|i| {
+                let z = s0 + (h - s0) * (i as f64 + 0.5) / n as f64;
+                let reach = x1 - (x1 - x0) * (z - s0) / (h - s0);
+                (reach - g.abutment_end) * 2.0 * (g.top_half_width + g.slope * z) * (h - s0) / n as f64
+            })
+            .sum();
+        let (eg, ec) = ((graded - exact).abs() / exact, (centroid - exact).abs() / exact);
+        assert!(eg < 0.01 && eg < ec, "gravel volume graded {graded:.2} ({eg:.2e}), by centroid {centroid:.2} ({ec:.2e}), exact {exact:.2} m³");
     }
 }

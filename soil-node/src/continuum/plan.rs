@@ -5,7 +5,7 @@ use tttz_node::interfaces::{Exchange, SupportInterface};
 use tttz_node::SolverError;
 use tttz_numerics::sparse::SparseError;
 use tttz_protocol::ports::*;
-use tttz_protocol::{Cells, CheckReport, PortSpec, Setup};
+use tttz_protocol::{Cells, CheckReport, MixedCell, PortSpec, Setup};
 
 use super::mesh::{Mesh, Zone};
 use super::section::ContinuumSection;
@@ -111,6 +111,11 @@ pub fn check(setup: &Setup) -> Result<CheckReport, SolverError> {
     })
 }
 
+/// A zone's index in the cells' layer names ([`Zone::ALL`]).
+fn zone_index(z: Zone) -> u16 {
+    Zone::ALL.iter().position(|&a| a == z).unwrap_or(0) as u16
+}
+
 /// The soil's ports: the track's support points in, the soil side of the interface and the
 /// elements' deviator stress (with the cells' geometry for the settlement node) out.
 pub(super) fn ports(mesh: &Mesh, points: &[[f64; 3]], areas: &[f64], support: &SupportInterface) -> (Vec<PortSpec>, Vec<PortSpec>) {
@@ -125,10 +130,15 @@ pub(super) fn ports(mesh: &Mesh, points: &[[f64; 3]], areas: &[f64], support: &S
         .collect();
     let cells = Cells {
         heights: (0..ne).map(|e| mesh.element_height(e)).collect(),
-        layer: mesh.zones.iter().map(|z| Zone::ALL.iter().position(|a| a == z).unwrap_or(0) as u16).collect(),
+        layer: mesh.zones.iter().map(|&z| zone_index(z)).collect(),
         layers: Zone::ALL.iter().map(|z| z.as_str().to_string()).collect(),
         column: mesh.column.clone(),
         columns: mesh.column_xy.clone(),
+        mixed: mesh
+            .mixed
+            .iter()
+            .map(|(e, f)| MixedCell { cell: *e as u32, layers: f.iter().map(|(z, _)| zone_index(*z)).collect(), fractions: f.iter().map(|p| p.1).collect() })
+            .collect(),
     };
     let inputs = vec![port(TRACK_INTERFACE_DISPLACEMENT), port(TRACK_INTERFACE_VELOCITY)];
     let outputs = match support.track_soil_exchange {

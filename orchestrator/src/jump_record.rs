@@ -69,4 +69,11 @@ pub struct JumpRecord {
     /// settled soil) and `records` (collecting and writing them).
     #[serde(default)]
     pub phase_seconds: BTreeMap<String, f64>,
+    /// True if the step reused the last simulated passage's load cycles (`[study]
+    /// predicted_capped_steps`): its dynamic fields are that passage's.
+    pub predicted: bool,
+    /// The estimated error of S at A and B, mm, from all predicted steps up to the last
+    /// simulated passage (0 if none was predicted; see `orchestrator::passage_prediction`).
+    pub prediction_error_a_mm: f64,
+    pub prediction_error_b_mm: f64,
 }

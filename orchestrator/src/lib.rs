@@ -13,6 +13,7 @@ pub mod depth_profiles;
 pub mod error;
 pub mod jump_record;
 pub mod multirate;
+pub mod passage_prediction;
 pub mod report;
 pub mod results;
 pub mod run;

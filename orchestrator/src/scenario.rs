@@ -130,11 +130,20 @@ pub struct StudySettings {
     /// Sampling step of the settlement lines the localisation works on, m: the surface columns
     /// (one per element) interpolated linearly.
     pub localisation_dx: f64,
+    /// After a jump step whose ΔN_k ran at the cap (`settlement.max_cycles_per_step`), this many
+    /// jump steps reuse its passage's load cycles instead of simulating their own (default 3),
+    /// then a passage is simulated again; never the study's last step. 0: every jump step
+    /// simulates its passage. Each simulated passage after predicted ones estimates their error
+    /// (`prediction_error_a_mm`, `_b_mm` in the jump records; [`crate::passage_prediction`]).
+    pub predicted_capped_steps: usize,
+    /// No more steps are predicted once the estimated error of S at A or B exceeds this
+    /// fraction of it (default 0.01, issue 19's 1%).
+    pub prediction_tolerance: f64,
 }
 
 impl Default for StudySettings {
     fn default() -> Self {
-        StudySettings { point_a: 14.2, point_b: 31.7, tqi_x: [3.0, 23.0], bending_chord: tttz_analysis::bending_angle::DEFAULT_CHORD, bending_secant_from: 3.0, max_jump_steps: 200, void_closure_gap: 1e-4, localisation: Default::default(), localisation_dx: 0.1 }
+        StudySettings { point_a: 14.2, point_b: 31.7, tqi_x: [3.0, 23.0], bending_chord: tttz_analysis::bending_angle::DEFAULT_CHORD, bending_secant_from: 3.0, max_jump_steps: 200, void_closure_gap: 1e-4, localisation: Default::default(), localisation_dx: 0.1, predicted_capped_steps: 3, prediction_tolerance: 0.01 }
     }
 }
 
@@ -372,6 +381,9 @@ impl Scenario {
                 positive("study.localisation_dx", st.localisation_dx)?;
                 if !(st.void_closure_gap >= 0.0) {
                     return Err(err("study.void_closure_gap", "must be a gap >= 0, m"));
+                }
+                if !(st.prediction_tolerance >= 0.0 && st.prediction_tolerance.is_finite()) {
+                    return Err(err("study.prediction_tolerance", "must be a fraction >= 0 of S at A and B"));
                 }
                 if st.max_jump_steps == 0 {
                     return Err(err("study.max_jump_steps", "must be at least 1"));

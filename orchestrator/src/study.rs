@@ -29,6 +29,8 @@ use crate::error::RunError;
 use crate::jump_record::JumpRecord;
 use crate::results::write_atomic;
 use crate::multirate::{Graph, Master, WindowReport};
+use crate::passage_prediction::{may_predict, settlement_error, PendingPrediction, PredictedStep};
+use crate::subsystem::Subsystem;
 use crate::run::{run_passage, PassageHook, RunOptions};
 use crate::scenario::Scenario;
 use crate::supervisor::INTERRUPTED;
@@ -50,6 +52,12 @@ struct StudyState {
     irregularity: Option<String>,
     voids: Vec<usize>,
     records: Vec<JumpRecord>,
+    /// The predicted steps the next simulated passage estimates the error of, and the estimated
+    /// error of S at A and B so far, m (`[study] predicted_capped_steps`).
+    #[serde(default)]
+    prediction: Option<PendingPrediction>,
+    #[serde(default)]
+    prediction_error: [f64; 2],
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -63,6 +71,18 @@ pub struct StudySummary {
     /// Wall time in each node's calls over all passages, s, and its share of the total.
     pub node_seconds: BTreeMap<String, f64>,
     pub node_shares: BTreeMap<String, f64>,
+    /// Jump steps whose passage was predicted (`[study] predicted_capped_steps`), and the
+    /// estimated error of S at A and B from them, mm (the last record's).
+    pub predicted_steps: usize,
+    pub prediction_error_a_mm: f64,
+    pub prediction_error_b_mm: f64,
+}
+
+/// May the next steps be predicted: is the estimated error so far within `tolerance` of S at
+/// A and B after the last step?
+fn within_tolerance(state: &StudyState, tolerance: f64) -> bool {
+    let Some(last) = state.records.last() else { return true };
+    state.prediction_error[0] * 1e3 <= tolerance * last.settlement_a_mm && state.prediction_error[1] * 1e3 <= tolerance * last.settlement_b_mm
 }
 
 pub struct StudyOutcome {
@@ -135,6 +155,24 @@ struct StudyHook {
     checkpoint: Option<Vec<u8>>,
     rested: Option<RestReport>,
     supports: Vec<[f64; 3]>,
+    /// The jump steps to predict after the passage's own, at most (`[study]
+    /// predicted_capped_steps`), with the cap of ΔN_k and N_T; and what they gave: settled,
+    /// rested, the settlement's checkpoint and their wall time, s.
+    predict: Option<(usize, u64, u64)>,
+    predicted: Vec<(SettleReport, RestReport, Vec<u8>, f64)>,
+}
+
+/// Step 5 for one jump step: the track at rest on the settled surface, its settlement taken at
+/// the support points.
+fn rest_on(track: &mut dyn Subsystem, supports: &[[f64; 3]], report: &SettleReport) -> Result<RestReport, RunError> {
+    let surface = Surface::new(&report.columns);
+    let s = |c: usize| report.settlement[c];
+    let mut at_supports: Vec<f64> = supports.iter().map(|p| surface.at(p[0], p[1], &s)).collect();
+    rigid_across(supports, &mut at_supports);
+    let StudyReply::Rested(rest) = track.study(StudyRequest::RestOn { settlement: at_supports })? else {
+        return Err(unexpected_reply(Role::Track, "Rested"));
+    };
+    Ok(rest)
 }
 
 impl PassageHook for StudyHook {
@@ -179,15 +217,26 @@ impl PassageHook for StudyHook {
             return Err(unexpected_reply(Role::Settlement, "Settled"));
         };
         self.checkpoint = Some(settlement.checkpoint()?);
-        let surface = Surface::new(&report.columns);
-        let s = |c: usize| report.settlement[c];
-        let mut at_supports: Vec<f64> = self.supports.iter().map(|p| surface.at(p[0], p[1], &s)).collect();
-        rigid_across(&self.supports, &mut at_supports);
-        let StudyReply::Rested(rest) = graph.track.study(StudyRequest::RestOn { settlement: at_supports })? else {
-            return Err(unexpected_reply(Role::Track, "Rested"));
-        };
+        let rest = rest_on(graph.track, &self.supports, &report)?;
+        let mut last = (report.cycles, report.threshold_exceeded, report.total_cycles);
         self.settled = Some(report);
         self.rested = Some(rest);
+        // Jump steps at the cap reuse this passage's load cycles (`passage_prediction`).
+        let Some((steps, cap, total)) = self.predict else { return Ok(()) };
+        for _ in 0..steps {
+            if !may_predict(last.0, last.1, last.2, cap, total) {
+                break;
+            }
+            let started = Instant::now();
+            let settlement = graph.settlement.as_deref_mut().expect("checked in before");
+            let StudyReply::Settled(report) = settlement.study(StudyRequest::Resettle)? else {
+                return Err(unexpected_reply(Role::Settlement, "Settled"));
+            };
+            let checkpoint = settlement.checkpoint()?;
+            let rest = rest_on(graph.track, &self.supports, &report)?;
+            last = (report.cycles, report.threshold_exceeded, report.total_cycles);
+            self.predicted.push((report, rest, checkpoint, started.elapsed().as_secs_f64()));
+        }
         Ok(())
     }
 }
@@ -300,12 +349,16 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
     } else {
         let path = dir.join("scenario.toml");
         std::fs::write(&path, &scenario.text).map_err(|e| fail(RunError::io(&path, e)))?;
-        StudyState { version: STATE_VERSION, next_step: 1, total_cycles: 0, done: false, settlement_checkpoint: None, irregularity: None, voids: vec![], records: vec![] }
+        StudyState { version: STATE_VERSION, next_step: 1, total_cycles: 0, done: false, settlement_checkpoint: None, irregularity: None, voids: vec![], records: vec![], prediction: None, prediction_error: [0.0; 2] }
     };
     // N_T for the progress bar (the Li-Selig node's; another settlement model's study shows
     // the paper's).
     let settlement = scenario.node(Role::Settlement).ok_or_else(|| fail(scenario_error("settlement", "a study needs a [settlement] node")))?;
-    let total_target = settlement_node::node::SettlementSection::parse(&settlement.section).map_or(6_408_441, |s| s.total_cycles);
+    let section = settlement_node::node::SettlementSection::parse(&settlement.section).ok();
+    let total_target = section.as_ref().map_or(6_408_441, |s| s.total_cycles);
+    // Predicted passages need the Li-Selig node's cap; the error estimate the soil's cells.
+    let predict = section.as_ref().filter(|_| scenario.study.predicted_capped_steps > 0).map(|s| (s.max_cycles_per_step.max(1), s.total_cycles));
+    let mut cells: Option<tttz_protocol::Cells> = None;
 
     let multi = progress.then(indicatif::MultiProgress::new);
     let bar = multi.as_ref().map(|m| {
@@ -331,6 +384,9 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
             wall_seconds: state.records.iter().map(|r| r.wall_seconds).sum(),
             node_seconds: node_totals.clone(),
             node_shares: node_totals.iter().map(|(k, v)| (k.clone(), if total > 0.0 { v / total } else { 0.0 })).collect(),
+            predicted_steps: state.records.iter().filter(|r| r.predicted).count(),
+            prediction_error_a_mm: state.records.last().map_or(0.0, |r| r.prediction_error_a_mm),
+            prediction_error_b_mm: state.records.last().map_or(0.0, |r| r.prediction_error_b_mm),
         };
         write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary).expect("serialises").as_bytes())?;
         Ok(summary)
@@ -367,6 +423,8 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
                 checkpoint: None,
                 rested: None,
                 supports: vec![],
+                predict: predict.filter(|_| within_tolerance(&state, scenario.study.prediction_tolerance)).map(|(cap, total)| (scenario.study.predicted_capped_steps.min(scenario.study.max_jump_steps.saturating_sub(k)), cap, total)),
+                predicted: vec![],
             };
             let options = RunOptions { out_dir: Some(dir.join("passages").join(format!("step-{k:03}"))), progress, multi: multi.clone() };
             let outcome = run_passage(&sc, &options, Some(&mut hook)).map_err(|(e, _)| e)?;
@@ -378,37 +436,82 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
                 initial = Some(initial_irregularity(scenario, x0, x1));
             }
             let initial = initial.as_ref().and_then(|i| i.as_ref());
-            let record = jump_record(scenario, k, &report, &rest, initial, &outcome, step_started)?;
+            // The simulated step estimates the error of the steps predicted before it.
+            if let Some(pending) = state.prediction.take() {
+                if cells.is_none() {
+                    cells = Some(crate::calibrate::replay::cells_of(scenario)?);
+                }
+                let cells = cells.as_ref().expect("just set");
+                let models = crate::calibrate::replay::models_of(scenario, cells)?;
+                let path = dir.join("settlement").join(format!("step-{:03}-elements.csv", pending.from_step));
+                let (header, rows) = crate::report::read_csv(&path)?;
+                let col = header.iter().position(|h| h == "deviator_stress_pa").ok_or_else(|| RunError::malformed(&path, "no deviator_stress_pa column"))?;
+                let held: Vec<f64> = rows.iter().map(|r| r[col]).collect();
+                if held.len() != report.stress.len() {
+                    return Err(RunError::malformed(&path, format!("{} elements; the passage has {}", held.len(), report.stress.len())));
+                }
+                let per_column = settlement_error(cells, &models.per_element, models.section.hardening, &report.strain, &held, &report.stress, &pending.steps);
+                let surface = Surface::new(&report.columns);
+                for (e, x) in state.prediction_error.iter_mut().zip([scenario.study.point_a, scenario.study.point_b]) {
+                    *e += surface.at(x, 0.0, &|c| per_column[c]);
+                }
+            }
+            let predicted = std::mem::take(&mut hook.predicted);
+            let predicted_seconds: f64 = predicted.iter().map(|p| p.3).sum();
+            let mut record = jump_record(scenario, k, &report, &rest, initial, &outcome, step_started)?;
+            record.wall_seconds -= predicted_seconds;
             for (key, v) in &record.node_seconds {
                 *node_totals.entry(key.clone()).or_default() += v;
             }
-            // The jump step's files, then the checkpoint that names them.
-            write_profiles(&dir, k, &report, &rest, initial)?;
-            let ckpt = format!("state/settlement-{k:03}.bin");
-            write_atomic(&dir.join(&ckpt), &checkpoint)?;
-            let irr = format!("state/settlement-irregularity-{k:03}.csv");
-            write_atomic(&dir.join(&irr), irregularity_csv(&rest).as_bytes())?;
-            crate::say!(
-                "jump step {k}: dN = {}, N_p = {}, max S = {:.3} mm (A {:.3} mm, B {:.3} mm), bending angle {:.3} per mille, TQI {:.3}/{:.3} mm, {} voids ({} open), {:.1} s",
-                record.cycles,
-                record.total_cycles,
-                record.max_settlement_mm,
-                record.settlement_a_mm,
-                record.settlement_b_mm,
-                record.bending_angle_permille,
-                record.tqi_left_mm,
-                record.tqi_right_mm,
-                record.voids,
-                record.open_voids,
-                record.wall_seconds
-            );
-            state.records.push(record);
-            state.next_step = k + 1;
-            state.total_cycles = report.total_cycles;
-            state.done = report.done;
-            state.settlement_checkpoint = Some(ckpt);
-            state.irregularity = Some(irr);
-            state.voids = (0..rest.gaps.len()).filter(|&i| rest.gaps[i] > scenario.study.void_closure_gap).collect();
+            let mut group = vec![(record, report, rest, checkpoint)];
+            for (j, (mut report, rest, checkpoint, seconds)) in predicted.into_iter().enumerate() {
+                // Its load cycles are the simulated passage's (a calibration weighs them again).
+                report.cycle_amplitudes = group[0].1.cycle_amplitudes.clone();
+                let mut record = jump_record(scenario, k + 1 + j, &report, &rest, initial, &outcome, step_started)?;
+                record.predicted = true;
+                record.wall_seconds = seconds;
+                record.node_seconds.clear();
+                record.phase_seconds = [("settle_and_rest".to_string(), seconds)].into_iter().collect();
+                group.push((record, report, rest, checkpoint));
+            }
+            if group.len() > 1 {
+                let steps = group[1..].iter().map(|(_, r, _, _)| PredictedStep { cycles_before: r.total_cycles - r.cycles, cycles: r.cycles }).collect();
+                state.prediction = Some(PendingPrediction { from_step: k, steps });
+            }
+            // Each jump step's files, then (once for the passage and the steps predicted on it,
+            // so that a resumed study simulates that passage again) the checkpoint naming them.
+            for (mut record, report, rest, checkpoint) in group {
+                let k = record.step;
+                record.prediction_error_a_mm = state.prediction_error[0] * 1e3;
+                record.prediction_error_b_mm = state.prediction_error[1] * 1e3;
+                write_profiles(&dir, k, &report, &rest, initial)?;
+                let ckpt = format!("state/settlement-{k:03}.bin");
+                write_atomic(&dir.join(&ckpt), &checkpoint)?;
+                let irr = format!("state/settlement-irregularity-{k:03}.csv");
+                write_atomic(&dir.join(&irr), irregularity_csv(&rest).as_bytes())?;
+                crate::say!(
+                    "jump step {k}{}: dN = {}, N_p = {}, max S = {:.3} mm (A {:.3} mm, B {:.3} mm), bending angle {:.3} per mille, TQI {:.3}/{:.3} mm, {} voids ({} open), {:.1} s",
+                    if record.predicted { " (passage predicted)" } else { "" },
+                    record.cycles,
+                    record.total_cycles,
+                    record.max_settlement_mm,
+                    record.settlement_a_mm,
+                    record.settlement_b_mm,
+                    record.bending_angle_permille,
+                    record.tqi_left_mm,
+                    record.tqi_right_mm,
+                    record.voids,
+                    record.open_voids,
+                    record.wall_seconds
+                );
+                state.records.push(record);
+                state.next_step = k + 1;
+                state.total_cycles = report.total_cycles;
+                state.done = report.done;
+                state.settlement_checkpoint = Some(ckpt);
+                state.irregularity = Some(irr);
+                state.voids = (0..rest.gaps.len()).filter(|&i| rest.gaps[i] > scenario.study.void_closure_gap).collect();
+            }
             write_atomic(&state_path, serde_json::to_string_pretty(&state).expect("serialises").as_bytes())?;
             write_summary(&state, "running", None, &node_totals)?;
         }
@@ -671,6 +774,19 @@ mod tests {
             assert!((v - 4.0 / 3.0).abs() < 1e-12);
         }
         assert!((s[3] - 0.0).abs() < 1e-12 && (s[5] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn predictions_stop_once_their_estimated_error_passes_the_tolerance() {
+        let record = JumpRecord { settlement_a_mm: 2.0, settlement_b_mm: 1.0, ..Default::default() };
+        let mut state = StudyState { version: STATE_VERSION, next_step: 2, total_cycles: 0, done: false, settlement_checkpoint: None, irregularity: None, voids: vec![], records: vec![], prediction: None, prediction_error: [0.0; 2] };
+        assert!(within_tolerance(&state, 0.0), "nothing predicted yet");
+        state.records.push(record);
+        state.prediction_error = [0.015e-3, 0.009e-3];
+        assert!(within_tolerance(&state, 0.01));
+        state.prediction_error[1] = 0.011e-3;
+        assert!(!within_tolerance(&state, 0.01), "B's error is 1.1% of its 1 mm");
+        assert!(within_tolerance(&state, 0.02));
     }
 
     #[test]

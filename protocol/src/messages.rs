@@ -228,6 +228,10 @@ pub enum StudyRequest {
     /// deviator stresses it received, choose the jump step's number of cycles (Steps 3-4, Eq. 13)
     /// and add its plastic strain to the state (Checkpoint then saves it).
     Settle(SettleRequest),
+    /// To the settlement node, after a `Settle` in the same run: the next jump step on the load
+    /// cycles of that passage, no new passage (the study predicts the passages of jump steps
+    /// that run at the cap, `[study] predicted_capped_steps`). Version 8.
+    Resettle,
     /// To the track node: the soil surface settles by `settlement` (m, downward positive, one
     /// value per support point of its `track_interface_displacement` port); find the track's
     /// static equilibrium under its own weight on the settled surface with unilateral contact
@@ -240,6 +244,7 @@ impl StudyRequest {
     pub fn name(&self) -> &'static str {
         match self {
             StudyRequest::Settle(_) => "settle",
+            StudyRequest::Resettle => "resettle",
             StudyRequest::RestOn { .. } => "rest-on",
         }
     }

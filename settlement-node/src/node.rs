@@ -149,6 +149,16 @@ pub struct Settlement {
     /// Strain per part and N_p: changed only by `settle`, which ends the passage, so it is also
     /// the committed state a checkpoint carries.
     state: Accumulation,
+    /// The last settled passage's representative stresses (per part, per element), peaks and
+    /// cycles per element, which `Resettle` steps on again.
+    settled: Option<Settled>,
+}
+
+struct Settled {
+    part_stress: Vec<f64>,
+    stress: Vec<f64>,
+    peak_stress: Vec<f64>,
+    cycles_per_passage: usize,
 }
 
 /// The soil's elements as the settlement node sees them, checked against the section.
@@ -244,6 +254,7 @@ impl Settlement {
             times: Vec::new(),
             samples: Vec::new(),
             pending: None,
+            settled: None,
             section,
         })
     }
@@ -308,25 +319,39 @@ impl Settlement {
         for (row, a) in cycle_amplitudes.chunks_mut(cycles_per_passage.max(1)).zip(&amplitudes_of) {
             row[..a.len()].copy_from_slice(a);
         }
+        self.settled = Some(Settled { part_stress, stress, peak_stress, cycles_per_passage });
+        Ok(self.jump(cycle_amplitudes))
+    }
+
+    /// The next jump step on the last settled passage's stresses (`Resettle`).
+    pub fn resettle(&mut self) -> Result<SettleReport, SolverError> {
+        if self.settled.is_none() {
+            return Err(SolverError::Upstream { port: "resettle request".into(), reason: "no passage settled in this run to step on again".into() });
+        }
+        Ok(self.jump(Vec::new()))
+    }
+
+    /// Steps 3-4 and 6 on the settled stresses: ΔN_k, the strain, the report.
+    fn jump(&mut self, cycle_amplitudes: Vec<f64>) -> SettleReport {
+        let s = self.settled.as_ref().expect("settled before the jump");
         let settings = self.section.jump_settings();
-        let step = self.state.jump(&self.models, &part_stress, &self.columns, &settings);
-        let settlement = self.state.settlement(&self.columns);
-        Ok(SettleReport {
+        let step = self.state.jump(&self.models, &s.part_stress, &self.columns, &settings);
+        SettleReport {
             cycles: step.cycles,
             total_cycles: self.state.cycles,
             done: self.state.done(&settings),
             max_increment: step.max_increment,
             threshold_exceeded: step.threshold_exceeded,
-            cycles_per_passage,
+            cycles_per_passage: s.cycles_per_passage,
             columns: self.column_xy.clone(),
-            settlement,
+            settlement: self.state.settlement(&self.columns),
             layers: self.layer_names.clone(),
             layer_settlement: self.columns.layer_settlement(&self.state.strain),
             strain: self.parts.element_strain(&self.state.strain),
-            stress,
-            peak_stress,
+            stress: s.stress.clone(),
+            peak_stress: s.peak_stress.clone(),
             cycle_amplitudes,
-        })
+        }
     }
 }
 
@@ -380,6 +405,7 @@ impl Solver for Settlement {
     fn study(&mut self, request: StudyRequest) -> Result<StudyReply, SolverError> {
         match request {
             StudyRequest::Settle(r) => Ok(StudyReply::Settled(self.settle(&r)?)),
+            StudyRequest::Resettle => Ok(StudyReply::Settled(self.resettle()?)),
             StudyRequest::RestOn { .. } => Err(SolverError::NoStudyStep { model: "li_selig".into(), step: "rest-on" }),
         }
     }

@@ -229,3 +229,45 @@ fn issue4_resumed_study_gives_the_same_results_as_an_uninterrupted_one() {
     }
     println!("largest relative difference between the resumed and the uninterrupted study: {worst:.2e}");
 }
+
+/// Issue 19: predicted passages. The quick study with its jump steps at a cap of 500 cycles
+/// from step 5 on, once simulating every passage (`[study] predicted_capped_steps = 0`) and once
+/// predicting up to two steps after each simulated capped one (`= 2`): the same cycles at every step,
+/// fewer passages, the last step simulated, and S at A and B within the error the simulated
+/// passages estimate for the predicted steps before them (and within 1%).
+#[test]
+fn issue19_predicted_capped_passages_stay_within_their_error_estimate() {
+    let scratch = Scratch::new("issue19-predicted");
+    let capped = QUICK.replace("max_cycles_per_step = 40000 ", "max_cycles_per_step = 500 ").replace("total_cycles = 100000 ", "total_cycles = 3000 ");
+    let predicted = capped.replace("[study]\n", "[study]\npredicted_capped_steps = 2\n");
+    let capped = capped.replace("[study]\n", "[study]\npredicted_capped_steps = 0\n");
+    assert_ne!(predicted, capped);
+    let mut outs = Vec::new();
+    for (name, text) in [("every", &capped), ("predicted", &predicted)] {
+        let out = scratch.dir.join(name);
+        let f = start(&scratch.write(&format!("{name}.toml"), text), &out, &[]).finish(Duration::from_secs(1200));
+        assert_eq!(f.code, Some(0), "{}\n{}", f.stdout, f.stderr);
+        assert_all_clean(&f);
+        outs.push(out);
+    }
+    let (every, pred) = (records(&outs[0]), records(&outs[1]));
+    assert_eq!(every.len(), pred.len());
+    let flags: Vec<bool> = pred.iter().map(|r| r["predicted"] == true).collect();
+    println!("step  N_p   predicted  A every / predicted (estimate) mm  B every / predicted (estimate) mm");
+    for (i, (a, b)) in every.iter().zip(&pred).enumerate() {
+        assert_eq!(a["total_cycles"], b["total_cycles"], "step {}", i + 1);
+        assert!(a["predicted"] != true);
+        // The error estimate of a step: the one the next simulated passage gives.
+        let estimate = |key: &str| pred[i..].iter().find(|r| r["predicted"] != true).map(|r| num(r, key)).expect("the last step is simulated");
+        let (ea, eb) = (estimate("prediction_error_a_mm"), estimate("prediction_error_b_mm"));
+        let (da, db) = ((num(a, "settlement_a_mm") - num(b, "settlement_a_mm")).abs(), (num(a, "settlement_b_mm") - num(b, "settlement_b_mm")).abs());
+        println!("{:>3} {:>6} {:>5}  {:.5} / {:.5} ({:.1e})  {:.5} / {:.5} ({:.1e})", i + 1, b["total_cycles"], flags[i], num(a, "settlement_a_mm"), num(b, "settlement_a_mm"), ea, num(a, "settlement_b_mm"), num(b, "settlement_b_mm"), eb);
+        assert!(da <= ea + 1e-9 && db <= eb + 1e-9, "step {}: S moved by {da:.2e} / {db:.2e} mm, estimated {ea:.2e} / {eb:.2e}", i + 1);
+        assert!(da <= 0.01 * num(a, "settlement_a_mm") && db <= 0.01 * num(a, "settlement_b_mm"));
+    }
+    // Steps 1-4 run below the cap, 5 at it: 6 and 7 predicted, 8 simulated, 9 predicted, 10 (the last) simulated.
+    let expected: Vec<bool> = (1..=every.len()).map(|k| [6, 7, 9].contains(&k)).collect();
+    assert_eq!(flags, expected);
+    let passages = std::fs::read_dir(outs[1].join("passages")).unwrap().count();
+    assert_eq!(passages, every.len() - 3, "a passage folder per simulated step");
+}

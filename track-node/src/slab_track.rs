@@ -410,7 +410,7 @@ impl Solver for SlabTrack {
     fn study(&mut self, request: StudyRequest) -> Result<StudyReply, SolverError> {
         match request {
             StudyRequest::RestOn { settlement } => self.resting.rest_on(&settlement).map(StudyReply::Rested),
-            StudyRequest::Settle(_) => Err(SolverError::NoStudyStep { model: self.model.clone(), step: "settle" }),
+            other @ (StudyRequest::Settle(_) | StudyRequest::Resettle) => Err(SolverError::NoStudyStep { model: self.model.clone(), step: other.name() }),
         }
     }
 }

@@ -96,14 +96,14 @@ impl CycleAmplitudes {
 
 /// The Li-Selig models of `scenario`'s `[settlement]`: every cell's by its (centroid's) layer,
 /// and the parts of the graded layers ([`Parts`]) with each part's.
-struct Models {
-    section: SettlementSection,
-    per_element: Vec<LiSelig>,
-    parts: Parts,
-    per_part: Vec<LiSelig>,
+pub(crate) struct Models {
+    pub section: SettlementSection,
+    pub per_element: Vec<LiSelig>,
+    pub parts: Parts,
+    pub per_part: Vec<LiSelig>,
 }
 
-fn models_of(scenario: &Scenario, cells: &Cells) -> Result<Models, RunError> {
+pub(crate) fn models_of(scenario: &Scenario, cells: &Cells) -> Result<Models, RunError> {
     let node = scenario.node(Role::Settlement).ok_or_else(|| ScenarioError { field: "settlement".into(), reason: "a calibration needs a study".into() })?;
     let section = SettlementSection::parse(&node.section).map_err(|e| crate::check::in_process_error(Role::Settlement, e))?;
     let model = |l: usize| {

@@ -32,6 +32,26 @@ fn calibration(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("calibration.json")).expect("calibration.json")).expect("json")
 }
 
+/// Fit `parameters` (`[[parameter]]` tables) of the study `base` by the fast path to the truth's
+/// S at A and B; the calibration's `calibration.json`.
+fn fast_fit(s: &Scratch, base: &Path, parameters: &str, truth: &serde_json::Value) -> serde_json::Value {
+    let file = s.write(
+        "calibration.toml",
+        &format!(
+            "base = \"{}\"\n{parameters}\
+             [[target]]\noutput = \"settlement_a_mm\"\nvalue = {}\n\
+             [[target]]\noutput = \"settlement_b_mm\"\nvalue = {}\n",
+            base.display(),
+            truth["settlement_a_mm"],
+            truth["settlement_b_mm"]
+        ),
+    );
+    let out = s.dir.join("calibration");
+    let f = orchestrator(&["calibrate", file.to_str().unwrap(), "--out", out.to_str().unwrap()], Duration::from_secs(1200));
+    assert_eq!(f.code, Some(0), "{}\n{}", f.stdout, f.stderr);
+    calibration(&out)
+}
+
 const TRUTH: &str = "[settlement.layers.subsoil]\nstatic_strength = 60.0e3\n[settlement.layers.body]\nm = 1.40\n";
 
 /// The subsoil's static strength (60 kPa instead of 100) and the body's stress exponent m (1.40
@@ -47,24 +67,11 @@ fn issue20_fast_path_recovers_known_parameters_within_its_estimate() {
     assert_eq!(f.code, Some(0), "{}", f.stderr);
     let truth = last_step(&truth_dir);
     let base = s.write("base.toml", &quick(600, ""));
-    let file = s.write(
-        "calibration.toml",
-        &format!(
-            "base = \"{}\"\n\
-             [[parameter]]\nkey = \"settlement.layers.subsoil.static_strength\"\nbounds = [30e3, 300e3]\nscale = \"log\"\n\
-             [[parameter]]\nkey = \"settlement.layers.body.m\"\nbounds = [0.8, 2.5]\n\
-             [[target]]\noutput = \"settlement_a_mm\"\nvalue = {}\n\
-             [[target]]\noutput = \"settlement_b_mm\"\nvalue = {}\n",
-            base.display(),
-            truth["settlement_a_mm"],
-            truth["settlement_b_mm"]
-        ),
-    );
-    let out = s.dir.join("calibration");
-    let f = orchestrator(&["calibrate", file.to_str().unwrap(), "--out", out.to_str().unwrap()], Duration::from_secs(1200));
-    assert_eq!(f.code, Some(0), "{}\n{}", f.stdout, f.stderr);
-    let c = calibration(&out);
+    let parameters = "[[parameter]]\nkey = \"settlement.layers.subsoil.static_strength\"\nbounds = [30e3, 300e3]\nscale = \"log\"\n\
+                      [[parameter]]\nkey = \"settlement.layers.body.m\"\nbounds = [0.8, 2.5]\n";
+    let c = fast_fit(&s, &base, parameters, &truth);
     let fit = &c["fits"][0];
+    let out = s.dir.join("calibration");
     // The replay at the base study's own parameters is the base study.
     assert!(fit["replay_check"].as_f64().unwrap() < 1e-6, "{fit}");
     for (value, truth) in fit["values"].as_array().unwrap().iter().zip([60e3, 1.40]) {
@@ -95,22 +102,8 @@ fn issue18_graded_layers_replay_their_study_and_recover_a_known_m() {
     assert_eq!(f.code, Some(0), "{}", f.stderr);
     let truth = last_step(&truth_dir);
     let base = s.write("base.toml", &graded(""));
-    let file = s.write(
-        "calibration.toml",
-        &format!(
-            "base = \"{}\"\n\
-             [[parameter]]\nkey = \"settlement.layers.body.m\"\nbounds = [0.8, 2.5]\n\
-             [[target]]\noutput = \"settlement_a_mm\"\nvalue = {}\n\
-             [[target]]\noutput = \"settlement_b_mm\"\nvalue = {}\n",
-            base.display(),
-            truth["settlement_a_mm"],
-            truth["settlement_b_mm"]
-        ),
-    );
-    let out = s.dir.join("calibration");
-    let f = orchestrator(&["calibrate", file.to_str().unwrap(), "--out", out.to_str().unwrap()], Duration::from_secs(1200));
-    assert_eq!(f.code, Some(0), "{}\n{}", f.stdout, f.stderr);
-    let fit = &calibration(&out)["fits"][0];
+    let c = fast_fit(&s, &base, "[[parameter]]\nkey = \"settlement.layers.body.m\"\nbounds = [0.8, 2.5]\n", &truth);
+    let fit = &c["fits"][0];
     assert!(fit["replay_check"].as_f64().unwrap() < 1e-6, "{fit}");
     let v = fit["values"][0].as_f64().unwrap();
     assert!((v / 1.40 - 1.0).abs() < 0.02, "fitted {v}, truth 1.40");

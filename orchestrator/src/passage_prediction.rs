@@ -1,6 +1,6 @@
-//! Predicted passages (issue 19, `[study] predicted_capped_steps`): once a jump step runs at
-//! the cap (ΔN_k = `settlement.max_cycles_per_step`), the number of cycles of the next steps no
-//! longer depends on the stresses, and the stresses change little from passage to passage (the
+//! Predicted passages (issue 19, `[study] predicted_capped_steps`, off by default): once a jump
+//! step runs at the cap (ΔN_k = `settlement.max_cycles_per_step`), the number of cycles of the
+//! next steps no longer depends on the stresses, and the stresses change little from passage to passage (the
 //! settlement grows by a few per cent per step there). Such a step can reuse the last simulated
 //! passage's load cycles (the settlement node's `Resettle`) instead of simulating its own.
 //!
@@ -13,7 +13,9 @@
 //! increment is computed again on that passage's stresses; the difference, summed over depth
 //! per column and over the predicted steps, is the estimated error of those steps' settlement
 //! (the stresses of the skipped passages lie between the two simulated ones' when they drift,
-//! and scatter about them as much as between those two when they do not).
+//! and scatter about them as much as between those two when they do not). It covers S; the
+//! TQI, which the unilateral contact's voids make jumpy, it does not (the default study with 3
+//! predicted steps after each capped passage: S within 0.4%, TQI within 4.2%).
 
 use serde::{Deserialize, Serialize};
 use settlement_node::layerwise::{Cell, Columns};

@@ -131,9 +131,10 @@ pub struct StudySettings {
     /// (one per element) interpolated linearly.
     pub localisation_dx: f64,
     /// After a jump step whose ΔN_k ran at the cap (`settlement.max_cycles_per_step`), this many
-    /// jump steps reuse its passage's load cycles instead of simulating their own (default 3),
-    /// then a passage is simulated again; never the study's last step. 0: every jump step
-    /// simulates its passage. Each simulated passage after predicted ones estimates their error
+    /// jump steps reuse its passage's load cycles instead of simulating their own, then a passage
+    /// is simulated again; never the study's last step. 0 (default): every jump step simulates
+    /// its passage (with 3, the default study's S, N_p and bending angle stay within 0.4% of it,
+    /// its TQI within 4.2%: README "The default study (measured)"). Each simulated passage after predicted ones estimates their error
     /// (`prediction_error_a_mm`, `_b_mm` in the jump records; [`crate::passage_prediction`]).
     pub predicted_capped_steps: usize,
     /// No more steps are predicted once the estimated error of S at A or B exceeds this
@@ -143,7 +144,7 @@ pub struct StudySettings {
 
 impl Default for StudySettings {
     fn default() -> Self {
-        StudySettings { point_a: 14.2, point_b: 31.7, tqi_x: [3.0, 23.0], bending_chord: tttz_analysis::bending_angle::DEFAULT_CHORD, bending_secant_from: 3.0, max_jump_steps: 200, void_closure_gap: 1e-4, localisation: Default::default(), localisation_dx: 0.1, predicted_capped_steps: 3, prediction_tolerance: 0.01 }
+        StudySettings { point_a: 14.2, point_b: 31.7, tqi_x: [3.0, 23.0], bending_chord: tttz_analysis::bending_angle::DEFAULT_CHORD, bending_secant_from: 3.0, max_jump_steps: 200, void_closure_gap: 1e-4, localisation: Default::default(), localisation_dx: 0.1, predicted_capped_steps: 0, prediction_tolerance: 0.01 }
     }
 }
 

@@ -18,6 +18,14 @@
 //! instead of a sparse solve of the whole soil; the full state is solved once, when the step
 //! is accepted. The result is the same linear algebra as the direct step (tested to round-off).
 //!
+//! Where `Z_E` does not fit (the paper-size mesh: 4 n m bytes in f32 for m interface nodes),
+//! `interface_condensation = "response"` keeps `S` alone ([`InterfaceResponse::base_response`]):
+//! each step then solves twice, once at rest (`g = 0`) for `y⁰ = P u₁(g = 0)` and once when the
+//! step is accepted, while the coupling passes in between cost the `m x m` product.
+//! The voids (support springs removed from the base system, `K = K_b - U D Uᵀ`, `U`'s columns
+//! the void points' rows of `P`) change `S` by the Woodbury identity within the interface:
+//! `S = S_b + S_b[:, R] (D⁻¹ - S_b[R, R])⁻¹ S_b[R, :]`.
+//!
 //! For the speculative steps ([`super::speculation`]) the condensation also gives `G`, how the
 //! *next* step's `y⁰` answers to this step's support forces: with `Δg` changing `u₁` by
 //! `δu = Z Δg` (and `v₁`, `a₁` by the Newmark update), `y⁰` of the step from `s₁` changes by
@@ -25,6 +33,7 @@
 //! interface node.
 
 use tttz_numerics::newmark::NewmarkCoefficients;
+use tttz_numerics::sparse::spring_removal::SpringRemoval;
 use tttz_numerics::sparse::{SparseError, SparseNewmark, State};
 
 use super::SupportCoupling;
@@ -32,6 +41,13 @@ use super::SupportCoupling;
 /// Support points per blocked solve (bounds the scratch memory; all 244 of the default mesh in
 /// one: 2.2 s against 2.6 s in blocks of 64, measured).
 const BLOCK: usize = 256;
+
+/// Columns per block solve of the interface response alone: at most [`BLOCK`], within about
+/// 2 GB of scratch (the block, its right-hand side and the refinement's residual, f64).
+pub fn response_block(n: usize, columns: usize) -> usize {
+    let by_memory = (2e9 / (24.0 * n.max(1) as f64)) as usize;
+    by_memory.clamp(16, BLOCK).min(columns.max(1))
+}
 
 /// What a condensation is made of, kept between the passages of a study
 /// ([`super::setup_cache`]).
@@ -98,7 +114,7 @@ fn dot_f32_f64(a: &[f32], b: &[f64]) -> f64 {
     acc.iter().sum::<f64>() + tail
 }
 
-fn project(p: &SupportCoupling, u: &[f64]) -> f64 {
+pub(super) fn project(p: &SupportCoupling, u: &[f64]) -> f64 {
     p.weights.iter().map(|(node, w)| w * u[3 * node + 2]).sum()
 }
 
@@ -308,7 +324,92 @@ impl Condensation {
     }
 }
 
+impl CondensationParts {
+    /// The parts of the interface response alone (`interface_condensation = "response"`):
+    /// the base system's `S_b`, no `Z_E`, no `G`.
+    pub fn response(n: usize, s: Vec<f64>, newmark: &SparseNewmark) -> Self {
+        let (dv_du, da_du) = newmark.coefficients().update(0.0, 0.0, 0.0, 1.0);
+        CondensationParts { n, w: Vec::new(), z: Vec::new(), s, g: Vec::new(), dv_du, da_du }
+    }
+
+    /// Parts of the interface response alone.
+    pub fn is_response(&self) -> bool {
+        self.z.is_empty() && self.g.is_empty()
+    }
+}
+
 impl InterfaceResponse {
+    /// `S_b = P K_eff,b⁻¹ Pᵀ` of the base system without `Z_E`: blocks of unit loads, on the
+    /// interface nodes' vertical DOFs or on the support points (`Pᵀ`'s columns), whichever
+    /// are fewer, each solved column kept only as its projection on the interface.
+    pub fn base_response(newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> Result<Vec<f64>, SparseError> {
+        let n = newmark.dofs();
+        let m = supports.len();
+        let nodes = Condensation::interface_nodes(supports);
+        let ne = nodes.len();
+        let by_nodes = ne < m;
+        let columns = if by_nodes { ne } else { m };
+        let cols_per_block = response_block(n, columns);
+        let clock = std::time::Instant::now();
+        // The interface's columns of the solution: `E Z_E` (ne x ne) or `S` (m x m).
+        let mut kept = vec![0.0; columns * columns];
+        let mut block = vec![0.0; n * cols_per_block];
+        for first in (0..columns).step_by(cols_per_block) {
+            let cols = cols_per_block.min(columns - first);
+            let block = &mut block[..n * cols];
+            block.iter_mut().for_each(|v| *v = 0.0);
+            for j in 0..cols {
+                let column = &mut block[j * n..(j + 1) * n];
+                if by_nodes {
+                    column[3 * nodes[first + j] + 2] = 1.0;
+                } else {
+                    for &(node, w) in &supports[first + j].weights {
+                        column[3 * node + 2] += w;
+                    }
+                }
+            }
+            newmark.solve_base_effective_columns(block, cols)?;
+            for j in 0..cols {
+                let column = &block[j * n..(j + 1) * n];
+                let out = &mut kept[(first + j) * columns..(first + j + 1) * columns];
+                if by_nodes {
+                    for (o, &node) in out.iter_mut().zip(&nodes) {
+                        *o = column[3 * node + 2];
+                    }
+                } else {
+                    for (o, p) in out.iter_mut().zip(supports) {
+                        *o = project(p, column);
+                    }
+                }
+            }
+            tracing::debug!(seconds = clock.elapsed().as_secs_f64(), done = first + cols, columns, "soil interface response columns");
+        }
+        let s = if by_nodes { congruence(&Condensation::interface_weights(supports, &nodes), &kept, ne) } else { kept };
+        tracing::info!(seconds = clock.elapsed().as_secs_f64(), columns, points = m, block = cols_per_block, "soil interface response solved (no Z_E)");
+        Ok(s)
+    }
+
+    /// The system's interface response alone from the base's parts
+    /// ([`CondensationParts::response`]) and its voids: `(support index, effective stiffness
+    /// removed)`, the stiffness `k + c1 c` of each removed spring (module doc). None if the
+    /// parts are not for these support points.
+    pub fn of_base_response(p: CondensationParts, supports: &[SupportCoupling], voids: &[(usize, f64)]) -> Result<Option<Self>, SparseError> {
+        let m = supports.len();
+        if !p.is_response() || p.s.len() != m * m {
+            return Ok(None);
+        }
+        let mut s = p.s;
+        if !voids.is_empty() {
+            // The Woodbury correction within the interface: `U` the unit vectors at the void
+            // points, `Y = S_b[:, R]`.
+            let u: Vec<Vec<(usize, f64)>> = voids.iter().map(|&(i, _)| vec![(i, 1.0)]).collect();
+            let d: Vec<f64> = voids.iter().map(|&(_, d)| d).collect();
+            let y: Vec<f64> = voids.iter().flat_map(|&(i, _)| s[i * m..(i + 1) * m].to_vec()).collect();
+            SpringRemoval::new(m, u, &d, &y)?.correct_columns(&mut s, m);
+        }
+        Ok(Some(InterfaceResponse { m, s, g: Vec::new(), dv_du: p.dv_du, da_du: p.da_du, prepared: None }))
+    }
+
     /// The interface displacement `y = y⁰ + S g` and velocity (Newmark update of the
     /// projections) for the support forces `g`, from the current state's [`Prepared`].
     pub fn interface(&self, k: &NewmarkCoefficients, g: &[f64], y: &mut [f64], yv: &mut [f64]) {

@@ -9,7 +9,7 @@ use tttz_node::SolverError;
 use tttz_numerics::hex8;
 use tttz_numerics::sparse::{SparseNewmark, State};
 
-use super::condensation::{Condensation, Prepared};
+use super::condensation::{project, Condensation, Prepared};
 use super::mesh::Mesh;
 use super::{vertical, SupportCoupling};
 
@@ -23,6 +23,9 @@ pub struct Core {
     /// Surface points whose vertical displacement and acceleration are recorded.
     pub monitors: Vec<[(usize, f64); 4]>,
     pub condensation: Option<Condensation>,
+    /// The interface response alone (`interface_condensation = "response"`): a step's `y⁰` by
+    /// a solve at rest ([`Core::prepare`]).
+    pub prepare_by_solve: bool,
     /// Deviator stress per element of the trial state, when recovered.
     pub trial_stress: Vec<f64>,
     /// Scratch: the nodal load.
@@ -71,10 +74,20 @@ impl Core {
         Ok(())
     }
 
-    /// What the next step needs of the current state.
-    pub fn prepare(&mut self) -> Option<Prepared> {
-        let c = self.condensation.as_mut()?;
-        Some(c.prepare(&mut self.newmark, &self.supports, self.history.current()))
+    /// What the next step needs of the current state: by a pass over `Z_E`, or with the
+    /// interface response alone by the step at rest (`g = 0`, into the trial buffer).
+    pub fn prepare(&mut self) -> Result<Option<Prepared>, SolverError> {
+        if let Some(c) = self.condensation.as_mut() {
+            return Ok(Some(c.prepare(&mut self.newmark, &self.supports, self.history.current())));
+        }
+        if !self.prepare_by_solve {
+            return Ok(None);
+        }
+        let dt = self.newmark.coefficients().dt;
+        self.solve_state(dt, &vec![0.0; self.supports.len()])?;
+        let (s0, s1) = (self.history.current(), self.history.trial());
+        let on = |u: &[f64]| -> Vec<f64> { self.supports.iter().map(|p| project(p, u)).collect() };
+        Ok(Some(Prepared { y0: on(&s1.u), pu: on(&s0.u), pv: on(&s0.v), pa: on(&s0.a) }))
     }
 
     /// Speculative step: the trial under the predicted support forces `g`, and what the

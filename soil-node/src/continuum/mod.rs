@@ -42,7 +42,7 @@ use tttz_numerics::sparse::{FactorSetup, Precision, SparseNewmark, State, Triple
 use tttz_protocol::{NodeInfo, Setup};
 
 use crate::winkler::KelvinVoigtPoint;
-use condensation::{Condensation, InterfaceResponse};
+use condensation::{Condensation, CondensationParts, InterfaceResponse};
 use self::core::Core;
 use speculation::Speculation;
 use worker::Worker;
@@ -52,7 +52,7 @@ use plan::{ports, soil_error, Plan};
 pub use plan::check;
 pub use supports::{base_areas, SupportCoupling};
 use supports::TrackSupports;
-pub use section::{ContinuumSection, Material, Materials, Ordering, OutsideGround};
+pub use section::{ContinuumSection, InterfaceCondensation, Material, Materials, Ordering, OutsideGround};
 
 /// A condensed trial waiting for its full state: time, step and the support forces `g`.
 struct Pending {
@@ -80,6 +80,8 @@ pub struct Continuum {
     /// `S`, `G` and what a step from the current state needs (condensation on).
     response: Option<InterfaceResponse>,
     speculative_steps: bool,
+    /// How the interface is condensed, for the node's notes.
+    condensation_note: &'static str,
     /// The step the worker computes ahead of the partners, if any.
     speculation: Option<Speculation>,
     /// The support forces and time of the last accepted step (and of the one before, if it
@@ -109,7 +111,7 @@ impl Continuum {
         let Plan { section: s, support, port, mesh, placement, .. } = Plan::new(setup)?;
         let n = 3 * mesh.nodes.len();
         let Assembled { m, mut k, mut c_rest, stress_operators } = assemble(&s, &mesh)?;
-        let TrackSupports { supports, removed, mesh_points, outside } = TrackSupports::couple(&s, &support, &port, &placement, &mut k, &mut c_rest);
+        let TrackSupports { supports, removed, removed_at, mesh_points, outside } = TrackSupports::couple(&s, &support, &port, &placement, &mut k, &mut c_rest);
         // The matrices, and the triplets dropped before anything is factorised (on the
         // paper-size mesh K's triplets take 3.2 GB).
         let build = |t: Triplets| t.build().map_err(soil_error);
@@ -129,22 +131,28 @@ impl Continuum {
         if kept.is_some() {
             tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil setup cache read");
         }
-        let condense = s.interface_condensation && setup.dt > 0.0;
+        let mode = if setup.dt > 0.0 { s.interface_condensation } else { InterfaceCondensation::Off };
         // The factors and the condensation are the base system's (every void supported), the
         // same for all voids of a study; the voids are removed by a low-rank correction.
         let voids = removed.len();
+        let c1 = tttz_numerics::newmark::NewmarkCoefficients::new(s.newmark, setup.dt.max(f64::MIN_POSITIVE)).c1;
+        let removed_effective: Vec<(usize, f64)> = removed_at.iter().zip(&removed).map(|(&i, r)| (i, r.stiffness + c1 * r.damping)).collect();
         let (mut newmark, base_condensation) = match kept {
             Some(kept) => {
                 let factors = FactorSetup { ordering, precision: s.factor_precision, kept: Some(kept.factors), removed };
                 let newmark = SparseNewmark::from_matrices(m, c, k, s.newmark, setup.dt, factors).map_err(soil_error)?;
                 tracing::info!(seconds = clock.elapsed().as_secs_f64(), voids, "soil setup read from the cache");
-                (newmark, kept.condensation.filter(|_| condense))
+                (newmark, kept.condensation.filter(|p| mode.is_on() && p.is_response() == (mode == InterfaceCondensation::Response)))
             }
             None => {
                 let factors = FactorSetup { ordering, precision: s.factor_precision, kept: None, removed };
                 let mut newmark = SparseNewmark::from_matrices(m, c, k, s.newmark, setup.dt, factors).map_err(soil_error)?;
                 tracing::info!(seconds = clock.elapsed().as_secs_f64(), "soil factorised");
-                let parts = condense.then(|| Condensation::base_parts(&mut newmark, &supports)).transpose().map_err(soil_error)?;
+                let parts = match mode {
+                    InterfaceCondensation::Full => Some(Condensation::base_parts(&mut newmark, &supports).map_err(soil_error)?),
+                    InterfaceCondensation::Response => Some(CondensationParts::response(n, InterfaceResponse::base_response(&mut newmark, &supports).map_err(soil_error)?, &newmark)),
+                    InterfaceCondensation::Off => None,
+                };
                 if let Some(dir) = &s.setup_cache {
                     // The study's passages all start from a static equilibrium: factorise it
                     // now, to keep it; f32 factors (a mesh too large for f64 ones) keep the
@@ -166,6 +174,7 @@ impl Continuum {
             }
         };
         let (condensation, response) = match base_condensation {
+            Some(parts) if parts.is_response() => (None, InterfaceResponse::of_base_response(parts, &supports, &removed_effective).map_err(soil_error)?),
             Some(parts) => match Condensation::of_system(parts, &mut newmark, &supports).map_err(soil_error)? {
                 Some((c, r)) => (Some(c), Some(r)),
                 None => (None, None),
@@ -192,6 +201,7 @@ impl Continuum {
         let mesh = Arc::new(mesh);
         let supports: Arc<[SupportCoupling]> = supports.into();
         let coefficients = *newmark.coefficients();
+        let full = condensation.is_some();
         let core = Core {
             mesh: mesh.clone(),
             supports: supports.clone(),
@@ -200,6 +210,7 @@ impl Continuum {
             stress_operators,
             monitors,
             condensation,
+            prepare_by_solve: !full && response.is_some(),
             trial_stress: vec![0.0; mesh_elements],
             load: vec![0.0; n],
             prepared_next: None,
@@ -215,7 +226,12 @@ impl Continuum {
             mesh_points,
             outside_states: std::array::from_fn(|_| State::zeros(outside.len())),
             outside,
-            speculative_steps: s.speculative_steps && response.is_some(),
+            speculative_steps: s.speculative_steps && full,
+            condensation_note: match (full, response.is_some()) {
+                (true, _) => "on",
+                (false, true) => "on, the interface response alone (two solves per step)",
+                (false, false) => "off",
+            },
             response,
             speculation: None,
             accepted_g: None,
@@ -296,7 +312,7 @@ impl Solver for Continuum {
                 self.dofs(),
                 self.supports.len(),
                 self.outside.len(),
-                if self.response.is_some() { "on" } else { "off" },
+                self.condensation_note,
                 if self.speculative_steps { "on" } else { "off" }
             )],
         }
@@ -360,7 +376,7 @@ impl Solver for Continuum {
         self.drop_speculation()?;
         let core = self.core.get()?;
         core.history.commit()?;
-        let prepared = core.prepare();
+        let prepared = core.prepare()?;
         let [committed, current, _] = &mut self.outside_states;
         committed.clone_from(current);
         if let Some(r) = self.response.as_mut() {
@@ -443,7 +459,7 @@ impl Continuum {
         if let (Some(response), true) = (self.response.as_mut(), dt != 0.0) {
             if response.prepared.is_none() {
                 // After a rollback or restore: the current state is here, not speculated on.
-                response.prepared = self.core.get()?.prepare();
+                response.prepared = self.core.get()?.prepare()?;
             }
             let (mut ym, mut yvm) = (vec![0.0; g.len()], vec![0.0; g.len()]);
             response.interface(&self.coefficients, &g, &mut ym, &mut yvm);

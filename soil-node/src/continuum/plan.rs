@@ -8,7 +8,7 @@ use tttz_protocol::ports::*;
 use tttz_protocol::{Cells, CheckReport, MixedCell, PortSpec, Setup};
 
 use super::mesh::{Mesh, Zone};
-use super::section::ContinuumSection;
+use super::section::{ContinuumSection, InterfaceCondensation};
 use super::size::SizeEstimate;
 
 /// The checked plan of a continuum soil, what `Check` and `Setup` both build and refuse: the
@@ -64,8 +64,8 @@ impl Plan {
             estimate.memory_bytes,
             Some(MESH_HINT),
         )?;
-        if section.interface_condensation && setup.dt > 0.0 && estimate.condensation_bytes > 8e9 {
-            return Err(SolverError::config("soil.interface_condensation", format!("would take {:.1} GB for {:.0} DOFs and {:.0} support points; set it false", estimate.condensation_bytes / 1e9, estimate.dofs, estimate.support_points)));
+        if section.interface_condensation == InterfaceCondensation::Full && setup.dt > 0.0 && estimate.condensation_bytes > 8e9 {
+            return Err(SolverError::config("soil.interface_condensation", format!("would take {:.1} GB for {:.0} DOFs and {:.0} support points; set it \"response\" (the interface response alone) or false", estimate.condensation_bytes / 1e9, estimate.dofs, estimate.support_points)));
         }
         let mesh = Mesh::new(g);
         let placement = port

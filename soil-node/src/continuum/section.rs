@@ -93,9 +93,12 @@ pub struct ContinuumSection {
     /// than the soil model, so that the train starts and ends on it).
     pub outside: OutsideGround,
     /// Condense the soil onto the support points once per study (see [`super::condensation`]): a
-    /// coupling iteration then costs a dense product, not a solve. Needs `8 n m` bytes (n DOFs,
-    /// m support points).
-    pub interface_condensation: bool,
+    /// coupling iteration then costs a dense product, not a solve. `true` (`"full"`): the
+    /// interface response and the columns `Z_E` (4 n m bytes in f32, n DOFs, m interface
+    /// nodes), one solve per step and speculative steps; `"response"`: the interface response
+    /// alone (m x m), two solves per step (the step's interface at rest and the accepted state),
+    /// for meshes whose `Z_E` does not fit; `false` (`"off"`): a solve per coupling pass.
+    pub interface_condensation: InterfaceCondensation,
     /// Precision of the per-step solve: `"single"` rounds the f64 factor of the effective
     /// stiffness to f32 for the step solves, which are bound by memory bandwidth (43 -> 26 ms
     /// on the default mesh, measured by the `soil_step` bench); the condensation, static start
@@ -151,6 +154,44 @@ impl Default for OutsideGround {
     }
 }
 
+/// How much of the soil is condensed onto the track's support points
+/// (`[soil] interface_condensation`; `true` and `false` read as `"full"` and `"off"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InterfaceCondensation {
+    Off,
+    Response,
+    Full,
+}
+
+impl<'de> Deserialize<'de> for InterfaceCondensation {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Given {
+            Switch(bool),
+            Name(String),
+        }
+        match Given::deserialize(d)? {
+            Given::Switch(true) => Ok(Self::Full),
+            Given::Switch(false) => Ok(Self::Off),
+            Given::Name(n) => match n.as_str() {
+                "full" => Ok(Self::Full),
+                "response" => Ok(Self::Response),
+                "off" => Ok(Self::Off),
+                other => Err(serde::de::Error::custom(format!("unknown interface condensation `{other}`, expected true, false, \"full\", \"response\" or \"off\""))),
+            },
+        }
+    }
+}
+
+impl InterfaceCondensation {
+    /// Any condensation (coupling passes on the interface response).
+    pub fn is_on(self) -> bool {
+        self != Self::Off
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Ordering {
@@ -175,7 +216,7 @@ impl Default for ContinuumSection {
             newmark: NewmarkParameters::default(),
             ordering: Ordering::MinimumDegree,
             outside: OutsideGround::default(),
-            interface_condensation: true,
+            interface_condensation: InterfaceCondensation::Full,
             step_precision: Precision::Single,
             factor_precision: Precision::Double,
             factor_drop_tolerance: 1e-8,
@@ -235,5 +276,16 @@ mod tests {
         assert_eq!(s.materials.gravel.youngs_modulus, d.gravel.youngs_modulus);
         let e = ContinuumSection::parse("[materials.body]\npoisson = 0.5\n").unwrap_err();
         assert_eq!(e.field(), Some("soil.materials.body.poisson"), "{e}");
+    }
+
+    /// `interface_condensation` reads a switch or a name; anything else names the field.
+    #[test]
+    fn interface_condensation_reads_a_switch_or_a_name() {
+        for (given, mode) in [("true", InterfaceCondensation::Full), ("false", InterfaceCondensation::Off), ("\"full\"", InterfaceCondensation::Full), ("\"response\"", InterfaceCondensation::Response), ("\"off\"", InterfaceCondensation::Off)] {
+            assert_eq!(ContinuumSection::parse(&format!("interface_condensation = {given}\n")).unwrap().interface_condensation, mode, "{given}");
+        }
+        assert_eq!(ContinuumSection::default().interface_condensation, InterfaceCondensation::Full);
+        let e = ContinuumSection::parse("interface_condensation = \"partial\"\n").unwrap_err();
+        assert!(e.to_string().contains("interface_condensation") && e.to_string().contains("response"), "{e}");
     }
 }

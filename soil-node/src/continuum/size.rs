@@ -24,7 +24,8 @@
 //! stay, freed before the static factor is made.
 
 use super::mesh::MeshCounts;
-use super::section::{ContinuumSection, Ordering};
+use super::condensation::response_block;
+use super::section::{ContinuumSection, InterfaceCondensation, Ordering};
 use tttz_numerics::sparse::Precision;
 
 /// Bytes of one assembly triplet (row, column, value).
@@ -90,9 +91,14 @@ impl SizeEstimate {
         let dropping = section.factor_drop_tolerance > 0.0 && single_steps;
         let rounded = if single_steps && !single { 4.0 * nnz_l } else { 0.0 };
         let panels = rounded + if dropping { 4.0 * PANEL_FRACTION * nnz_l } else { 0.0 };
-        // Z_E in f64 while it is built (with its increment loads) and in f32 after, and the
-        // m x m interface matrices.
-        let (z_build, z_kept) = if section.interface_condensation { (dofs * m * 20.0 + 3.0 * 8.0 * m * m, dofs * m * 4.0 + 3.0 * 8.0 * m * m) } else { (0.0, 0.0) };
+        // Full: Z_E in f64 while it is built (with its increment loads) and in f32 after, and
+        // the m x m interface matrices. Response: the blocks of columns being solved (the
+        // solution, its right-hand side and the refinement's residual) and `S`.
+        let (z_build, z_kept) = match section.interface_condensation {
+            InterfaceCondensation::Full => (dofs * m * 20.0 + 3.0 * 8.0 * m * m, dofs * m * 4.0 + 3.0 * 8.0 * m * m),
+            InterfaceCondensation::Response => (24.0 * dofs * response_block(dofs as usize, m as usize) as f64 + 3.0 * 8.0 * m * m, 8.0 * m * m),
+            InterfaceCondensation::Off => (0.0, 0.0),
+        };
         let condensation_bytes = z_build;
         // A study keeps its setup (`setup_cache`): the static factor is made in the setup,
         // beside the step factor (in f32: after the step factor's values are written and freed).
@@ -108,7 +114,7 @@ impl SizeEstimate {
         let factor_bytes = if single { factor + panels } else { step_factor_bytes + factor };
         let b = nnz_l / dofs.max(1.0);
         let factor_seconds = 1.1 * dofs * b * b / FACTOR_RATE;
-        let condensation_seconds = if section.interface_condensation { 4.0 * m * nnz_l / SOLVE_RATE } else { 0.0 };
+        let condensation_seconds = if section.interface_condensation.is_on() { 4.0 * m * nnz_l / SOLVE_RATE } else { 0.0 };
         SizeEstimate {
             counts,
             dofs,

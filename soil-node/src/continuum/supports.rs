@@ -41,8 +41,10 @@ pub struct SupportCoupling {
 pub struct TrackSupports {
     /// The points on the mesh, in port order of `mesh_points`.
     pub supports: Vec<SupportCoupling>,
-    /// The voids: springs of the base system the system has not.
+    /// The voids: springs of the base system the system has not, and the index in
+    /// `supports` of each one's point.
     pub removed: Vec<RemovedSpring>,
+    pub removed_at: Vec<usize>,
     /// `mesh_points[i]` is the port index of `supports[i]`.
     pub mesh_points: Vec<usize>,
     /// The points beyond the mesh's ends, by port index.
@@ -56,7 +58,7 @@ impl TrackSupports {
     pub fn couple(s: &ContinuumSection, support: &SupportInterface, port: &PortSpec, placement: &[Option<[(usize, f64); 4]>], k: &mut Triplets, c_rest: &mut Triplets) -> Self {
         let (ks, cs) = (support.support_stiffness_per_area, support.support_damping_per_area);
         let base_areas = base_areas(port);
-        let mut removed = Vec::new();
+        let (mut removed, mut removed_at) = (Vec::new(), Vec::new());
         let mut supports = Vec::with_capacity(port.len);
         let (mut mesh_points, mut outside) = (Vec::new(), Vec::new());
         for (i, weights) in placement.iter().enumerate() {
@@ -79,9 +81,10 @@ impl TrackSupports {
                 let weights = weights.iter().filter(|w| w.1 != 0.0).map(|&(a, wa)| (3 * a + 2, wa)).collect();
                 let lost = base_areas[i] - port.areas[i];
                 removed.push(RemovedSpring { weights, stiffness: ks * lost, damping: cs * lost });
+                removed_at.push(supports.len());
             }
             supports.push(SupportCoupling { weights, k: kp, c: cp });
         }
-        TrackSupports { supports, removed, mesh_points, outside }
+        TrackSupports { supports, removed, removed_at, mesh_points, outside }
     }
 }

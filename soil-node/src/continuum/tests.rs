@@ -76,15 +76,15 @@ fn condensed_soil_equals_the_direct_step() {
     let points = vec![[3.0, -1.2, 0.0], [-1.0, 0.0, 0.0], [3.3, 0.0, 0.0], [4.1, 1.2, 0.0], [5.0, 0.4, 0.0], [9.0, 0.0, 0.0]];
     let areas = vec![0.5, 0.3, 0.6, 0.7, 0.4, 0.3];
     let np = points.len();
-    let make = |condensed: bool| {
+    let make = |condensed: &str| {
         let section = format!("interface_condensation = {condensed}\nstep_precision = \"double\"\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
         let mut st = setup(&section, points.clone(), areas.clone());
         st.interfaces = "support_stiffness_per_area = 4.5e9\nsupport_damping_per_area = 2.0e6\ntrack_soil_exchange = \"displacement\"\n".into();
         Continuum::new(&st).unwrap()
     };
-    let (mut direct, mut condensed) = (make(false), make(true));
+    let (mut direct, mut condensed, mut response) = (make("false"), make("true"), make("\"response\""));
     let ne = direct.mesh.elements.len();
-    let (mut out_d, mut out_c) = (vec![0.0; 2 * np + ne], vec![0.0; 2 * np + ne]);
+    let (mut out_d, mut out_c, mut out_r) = (vec![0.0; 2 * np + ne], vec![0.0; 2 * np + ne], vec![0.0; 2 * np + ne]);
     // Static: an outside point sits at k_s x / (k_s + k_w) (springs in series).
     let mut input = vec![1e-3; np];
     input.extend(vec![0.0; np]);
@@ -93,6 +93,7 @@ fn condensed_soil_equals_the_direct_step() {
     assert!((out_d[1] - expected).abs() < 1e-12 && (out_d[5] - expected).abs() < 1e-12, "outside point at {} m, expected {expected}", out_d[1]);
     direct.rollback();
     let mut worst: f64 = 0.0;
+    let mut worst_response: f64 = 0.0;
     let mut scale: f64 = 0.0;
     for step in 1..=6 {
         let t = step as f64 * 1e-3;
@@ -102,28 +103,35 @@ fn condensed_soil_equals_the_direct_step() {
                 .collect();
             direct.trial(t, 1e-3, &input, &mut out_d).unwrap();
             condensed.trial(t, 1e-3, &input, &mut out_c).unwrap();
+            response.trial(t, 1e-3, &input, &mut out_r).unwrap();
             for i in 0..2 * np {
                 worst = worst.max((out_d[i] - out_c[i]).abs());
+                worst_response = worst_response.max((out_d[i] - out_r[i]).abs());
                 scale = scale.max(out_d[i].abs());
             }
         }
-        direct.accept().unwrap();
-        condensed.accept().unwrap();
-        direct.commit().unwrap();
-        condensed.commit().unwrap();
-        let (a, b) = (direct.current_state().unwrap().clone(), condensed.current_state().unwrap().clone());
-        let state_err = a.u.iter().zip(&b.u).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-        let state_scale = a.u.iter().map(|x| x.abs()).fold(0.0, f64::max);
-        assert!(state_err <= 1e-10 * state_scale, "state differs by {state_err} (scale {state_scale})");
-        let (sd, sc) = (direct.accepted_stress().unwrap().to_vec(), condensed.accepted_stress().unwrap().to_vec());
-        assert_eq!(sd.len(), sc.len());
-        let stress_err = sd.iter().zip(&sc).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-        assert!(stress_err <= 1e-9 * sd.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
+        for soil in [&mut direct, &mut condensed, &mut response] {
+            soil.accept().unwrap();
+            soil.commit().unwrap();
+        }
+        let a = direct.current_state().unwrap().clone();
+        let sd = direct.accepted_stress().unwrap().to_vec();
+        for soil in [&mut condensed, &mut response] {
+            let b = soil.current_state().unwrap().clone();
+            let state_err = a.u.iter().zip(&b.u).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            let state_scale = a.u.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            assert!(state_err <= 1e-10 * state_scale, "state differs by {state_err} (scale {state_scale})");
+            let sc = soil.accepted_stress().unwrap().to_vec();
+            assert_eq!(sd.len(), sc.len());
+            let stress_err = sd.iter().zip(&sc).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            assert!(stress_err <= 1e-9 * sd.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
+        }
     }
     // The interface: Z_E is stored in f32 (condensation.rs), 1.5e-8 here, below the
-    // coupling tolerance of 1e-7.
+    // coupling tolerance of 1e-7; the interface response alone is all f64.
     assert!(worst <= 5e-8 * scale, "interface outputs differ by {worst} (scale {scale})");
-    println!("condensed vs direct soil: interface outputs differ by {:.2e} of {:.2e}", worst, scale);
+    assert!(worst_response <= 1e-11 * scale, "interface response alone: outputs differ by {worst_response} (scale {scale})");
+    println!("condensed vs direct soil: interface outputs differ by {:.2e} of {:.2e} (the interface response alone: {:.2e})", worst, scale, worst_response);
 }
 
 /// Single-precision step solves (the default) against double precision: a soil of the
@@ -420,5 +428,71 @@ fn kept_setup_gives_the_same_soil() {
     close(&single.1, &first.1, "f32 factors against f64 factors");
     let e = single.1.iter().zip(&first.1).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / first.1.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(e < 1e-9, "f32 factors, refined: {e:e} of the f64 factors' results");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The interface response alone (`interface_condensation = "response"`, no `Z_E`), with a
+/// void (removed by the Woodbury identity within the interface) and from a kept setup, equals
+/// the soil set up directly without that point and solved pass by pass: static start and
+/// steps, interface, stresses and displacements. Thirty points on a few nodes take the
+/// nodes' basis, twelve on two lines the points'.
+#[test]
+fn interface_response_alone_equals_the_direct_soil_with_voids() {
+    let dir = std::env::temp_dir().join(format!("tttz-soil-response-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let lines = |per_line: usize, ys: &[f64], dx: f64| -> Vec<[f64; 3]> { (0..per_line).flat_map(|i| ys.iter().map(move |&y| [2.5 + dx * i as f64, y, 0.0])).collect() };
+    for points in [lines(6, &[-0.6, 0.6], 0.63), lines(10, &[-0.5, 0.0, 0.5], 0.3)] {
+        let np = points.len();
+        let make = |points: Vec<[f64; 3]>, areas: Vec<f64>, mode: &str, cache: bool| {
+            let cache = if cache { format!("setup_cache = {:?}\n", dir.display().to_string()) } else { String::new() };
+            let section = format!("{cache}interface_condensation = {mode}\nstep_precision = \"double\"\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
+            Continuum::new(&setup(&section, points, areas)).unwrap()
+        };
+        // Three passes per step, as a coupling iteration makes, then the accepted one.
+        let run = |soil: &mut Continuum, keep: &[usize]| -> (Vec<f64>, Vec<f64>) {
+            let (n, ne) = (keep.len(), soil.mesh.elements.len());
+            let (mut interface, mut rest) = (Vec::new(), Vec::new());
+            for step in 0..5 {
+                let mut out = vec![0.0; 2 * n + ne];
+                for pass in 0..3 {
+                    let mut input = vec![0.0; 2 * n];
+                    for (j, &i) in keep.iter().enumerate() {
+                        input[j] = 1e-3 * (1.0 + 0.1 * (step * np + i) as f64 + 0.01 * pass as f64);
+                        input[n + j] = 1e-2 * ((step + i) as f64).sin();
+                    }
+                    soil.trial(step as f64 * 1e-3, if step == 0 { 0.0 } else { 1e-3 }, &input, &mut out).unwrap();
+                    interface.extend(&out[..2 * n]);
+                }
+                soil.commit().unwrap();
+                rest.extend(soil.accepted_stress().unwrap());
+            }
+            rest.extend(&soil.current_state().unwrap().u);
+            (interface, rest)
+        };
+        let close = |a: &[f64], b: &[f64], what: &str| {
+            let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let err = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            assert!(a.len() == b.len() && err <= 1e-9 * scale, "{what}: {err:e} of {scale:e}");
+            err / scale
+        };
+        let every: Vec<usize> = (0..np).collect();
+        let direct = run(&mut make(points.clone(), vec![0.3; np], "false", false), &every);
+        let response = run(&mut make(points.clone(), vec![0.3; np], "\"response\"", true), &every);
+        close(&response.0, &direct.0, "interface");
+        close(&response.1, &direct.1, "stresses and displacements");
+        let void = 5;
+        let others: Vec<usize> = (0..np).filter(|&i| i != void).collect();
+        let mut areas = vec![0.3; np];
+        areas[void] = 0.0;
+        let without: Vec<[f64; 3]> = others.iter().map(|&i| points[i]).collect();
+        let (direct_interface, direct_rest) = run(&mut make(without, vec![0.3; np - 1], "false", false), &others);
+        let supported = |interface: &[f64]| -> Vec<f64> { interface.chunks(2 * np).flat_map(|pass| others.iter().map(|&i| pass[i]).chain(others.iter().map(|&i| pass[np + i])).collect::<Vec<_>>()).collect() };
+        for cached in [true, false] {
+            let (interface, rest) = run(&mut make(points.clone(), areas.clone(), "\"response\"", cached), &every);
+            let e1 = close(&supported(&interface), &direct_interface, "interface with a void");
+            let e2 = close(&rest, &direct_rest, "stresses and displacements with a void");
+            println!("{np} points, interface response alone, void removed (kept setup {cached}): interface {e1:.1e}, stresses and displacements {e2:.1e} of the direct soil's");
+        }
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

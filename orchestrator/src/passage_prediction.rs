@@ -45,6 +45,13 @@ pub fn may_predict(cycles: u64, threshold_exceeded: bool, total_after: u64, cap:
     cycles == cap && !threshold_exceeded && total_after.saturating_add(cap) < total
 }
 
+/// How many steps after simulated step `k` may be predicted: at most `predicted_capped_steps`,
+/// and none that would be the study's last allowed one (`max_jump_steps`): a study stopped there
+/// still ends on a simulated passage, which estimates the group before it.
+pub fn predictable_after(k: usize, predicted_capped_steps: usize, max_jump_steps: usize) -> usize {
+    predicted_capped_steps.min(max_jump_steps.saturating_sub(k + 1))
+}
+
 /// Per surface column, the estimated settlement error (m) of `steps` predicted on `held`
 /// stresses (Pa, per cell) when the passage after them has `next` stresses: Σ_steps Σ_cells h
 /// |Δε(next) - Δε(held)|, each cell's model from `models` (per cell) and strain `strain` (for
@@ -73,6 +80,11 @@ mod tests {
         assert!(!may_predict(499, false, 2_000, 500, 3_000), "below the cap the threshold sets dN");
         assert!(!may_predict(500, true, 2_000, 500, 3_000));
         assert!(!may_predict(500, false, 2_500, 500, 3_000), "it would be the last step");
+        assert_eq!(predictable_after(5, 3, 100), 3);
+        assert_eq!(predictable_after(5, 3, 9), 3, "steps 6-8, then 9 simulated");
+        assert_eq!(predictable_after(5, 3, 8), 2, "steps 6-7, then 8 (the last allowed) simulated");
+        assert_eq!(predictable_after(5, 3, 6), 0, "step 6 is the last allowed: simulated");
+        assert_eq!(predictable_after(5, 3, 5), 0);
     }
 
     /// Time hardening: the estimate of one cell is h a ((σ1/σs)^m - (σ0/σs)^m) ((N+dN)^b - N^b).

@@ -29,7 +29,7 @@ use crate::error::RunError;
 use crate::jump_record::JumpRecord;
 use crate::results::write_atomic;
 use crate::multirate::{Graph, Master, WindowReport};
-use crate::passage_prediction::{may_predict, settlement_error, PendingPrediction, PredictedStep};
+use crate::passage_prediction::{may_predict, predictable_after, settlement_error, PendingPrediction, PredictedStep};
 use crate::subsystem::Subsystem;
 use crate::run::{run_passage, PassageHook, RunOptions};
 use crate::scenario::Scenario;
@@ -423,7 +423,7 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
                 checkpoint: None,
                 rested: None,
                 supports: vec![],
-                predict: predict.filter(|_| within_tolerance(&state, scenario.study.prediction_tolerance)).map(|(cap, total)| (scenario.study.predicted_capped_steps.min(scenario.study.max_jump_steps.saturating_sub(k)), cap, total)),
+                predict: predict.filter(|_| within_tolerance(&state, scenario.study.prediction_tolerance)).map(|(cap, total)| (predictable_after(k, scenario.study.predicted_capped_steps, scenario.study.max_jump_steps), cap, total)),
                 predicted: vec![],
             };
             let options = RunOptions { out_dir: Some(dir.join("passages").join(format!("step-{k:03}"))), progress, multi: multi.clone() };

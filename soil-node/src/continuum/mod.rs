@@ -135,8 +135,8 @@ impl Continuum {
         // The factors and the condensation are the base system's (every void supported), the
         // same for all voids of a study; the voids are removed by a low-rank correction.
         let voids = removed.len();
-        let c1 = tttz_numerics::newmark::NewmarkCoefficients::new(s.newmark, setup.dt.max(f64::MIN_POSITIVE)).c1;
-        let removed_effective: Vec<(usize, f64)> = removed_at.iter().zip(&removed).map(|(&i, r)| (i, r.stiffness + c1 * r.damping)).collect();
+        // Each void's point and removed spring, for the interface response's correction.
+        let removed_springs: Vec<(usize, f64, f64)> = removed_at.iter().zip(&removed).map(|(&i, r)| (i, r.stiffness, r.damping)).collect();
         let (mut newmark, base_condensation) = match kept {
             Some(kept) => {
                 let factors = FactorSetup { ordering, precision: s.factor_precision, kept: Some(kept.factors), removed };
@@ -174,7 +174,12 @@ impl Continuum {
             }
         };
         let (condensation, response) = match base_condensation {
-            Some(parts) if parts.is_response() => (None, InterfaceResponse::of_base_response(parts, &supports, &removed_effective).map_err(soil_error)?),
+            Some(parts) if parts.is_response() => {
+                // The effective stiffness a removed spring takes from the step matrix: k + c1 c.
+                let c1 = newmark.coefficients().c1;
+                let voids: Vec<(usize, f64)> = removed_springs.iter().map(|&(i, k, c)| (i, k + c1 * c)).collect();
+                (None, InterfaceResponse::of_base_response(parts, &supports, &voids).map_err(soil_error)?)
+            }
             Some(parts) => match Condensation::of_system(parts, &mut newmark, &supports).map_err(soil_error)? {
                 Some((c, r)) => (Some(c), Some(r)),
                 None => (None, None),

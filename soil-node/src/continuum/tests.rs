@@ -433,8 +433,8 @@ fn kept_setup_gives_the_same_soil() {
 
 /// The interface response alone (`interface_condensation = "response"`, no `Z_E`), with a
 /// void (removed by the Woodbury identity within the interface) and from a kept setup, equals
-/// the soil set up directly without that point and solved pass by pass: static start and
-/// steps, interface, stresses and displacements. Thirty points on a few nodes take the
+/// the soil set up directly without that point and solved pass by pass, with support damping:
+/// static start and steps, interface, stresses and displacements. Thirty points on a few nodes take the
 /// nodes' basis, twelve on two lines the points'.
 #[test]
 fn interface_response_alone_equals_the_direct_soil_with_voids() {
@@ -446,7 +446,10 @@ fn interface_response_alone_equals_the_direct_soil_with_voids() {
         let make = |points: Vec<[f64; 3]>, areas: Vec<f64>, mode: &str, cache: bool| {
             let cache = if cache { format!("setup_cache = {:?}\n", dir.display().to_string()) } else { String::new() };
             let section = format!("{cache}interface_condensation = {mode}\nstep_precision = \"double\"\n[geometry]\nx_min = 0.0\nx_max = 8.0\nelement_x = 1.0\n");
-            Continuum::new(&setup(&section, points, areas)).unwrap()
+            // Support damping too: a removed spring takes k + c1 c from the step matrix.
+            let mut st = setup(&section, points, areas);
+            st.interfaces = "support_stiffness_per_area = 4.5e9\nsupport_damping_per_area = 2.0e6\ntrack_soil_exchange = \"displacement\"\n".into();
+            Continuum::new(&st).unwrap()
         };
         // Three passes per step, as a coupling iteration makes, then the accepted one.
         let run = |soil: &mut Continuum, keep: &[usize]| -> (Vec<f64>, Vec<f64>) {

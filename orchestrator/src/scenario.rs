@@ -132,10 +132,13 @@ pub struct StudySettings {
     pub localisation_dx: f64,
     /// After a jump step whose ΔN_k ran at the cap (`settlement.max_cycles_per_step`), this many
     /// jump steps reuse its passage's load cycles instead of simulating their own, then a passage
-    /// is simulated again; never the study's last step. 0 (default): every jump step simulates
-    /// its passage (with 3, the default study's S, N_p and bending angle stay within 0.4% of it,
-    /// its TQI within 4.2%: README "The default study (measured)"). Each simulated passage after predicted ones estimates their error
-    /// (`prediction_error_a_mm`, `_b_mm` in the jump records; [`crate::passage_prediction`]).
+    /// is simulated again; never the study's last step, nor the step `max_jump_steps` ends on
+    /// (a group stops one short of it, so a stopped study ends on a simulated passage that
+    /// estimates the group before it). 0 (default): every jump step simulates its passage
+    /// (with 3, the default study's S, N_p and bending angle stay within 0.4% of it, its TQI
+    /// within 4.2%: README "The default study (measured)"). Each simulated passage after
+    /// predicted ones estimates their error (`prediction_error_a_mm`, `_b_mm` in the jump
+    /// records; [`crate::passage_prediction`]).
     pub predicted_capped_steps: usize,
     /// No more steps are predicted once the estimated error of S at A or B exceeds this
     /// fraction of it (default 0.01, issue 19's 1%).

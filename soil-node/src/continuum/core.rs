@@ -26,6 +26,10 @@ pub struct Core {
     /// The interface response alone (`interface_condensation = "response"`): a step's `y⁰` by
     /// a solve at rest ([`Core::prepare`]).
     pub prepare_by_solve: bool,
+    /// The `dt` of the step at rest that [`Core::prepare`] left in the trial buffer, until
+    /// anything else writes the trial: [`Core::solve_full_from_rest`] adds the support
+    /// forces' response to it instead of solving the whole step again.
+    pub rest_trial: Option<f64>,
     /// Deviator stress per element of the trial state, when recovered.
     pub trial_stress: Vec<f64>,
     /// Scratch: the nodal load.
@@ -37,18 +41,49 @@ pub struct Core {
 impl Core {
     /// The trial state at `t` from the current one under the support forces `g` (no stresses).
     pub fn solve_state(&mut self, dt: f64, g: &[f64]) -> Result<(), SolverError> {
-        self.load.iter_mut().for_each(|f| *f = 0.0);
-        for (p, &f) in self.supports.iter().zip(g) {
-            for &(node, w) in &p.weights {
-                self.load[3 * node + 2] += f * w;
-            }
-        }
+        self.rest_trial = None;
+        self.support_load(g);
         if let (Some(c), true) = (self.condensation.as_mut(), dt != 0.0) {
             c.increment(&mut self.newmark, self.history.current());
         }
         let (current, trial) = self.history.current_and_trial();
         let r = self.condensation.as_ref().and_then(|c| c.increment_load());
         self.newmark.advance_with_increment_load(dt, current, r, &self.load, trial).map_err(|source| SolverError::Numerics { model: "soil", source })
+    }
+
+    /// The support forces `g` as the nodal load `Pᵀ g`, into [`Core::load`].
+    fn support_load(&mut self, g: &[f64]) {
+        self.load.iter_mut().for_each(|f| *f = 0.0);
+        for (p, &f) in self.supports.iter().zip(g) {
+            for &(node, w) in &p.weights {
+                self.load[3 * node + 2] += f * w;
+            }
+        }
+    }
+
+    /// [`Core::solve_full`] from the step at rest in the trial buffer ([`Core::prepare`]),
+    /// when it is there for this `dt`: the step is linear in its load, so the state under
+    /// `g` is the state at rest plus `K_eff⁻¹ Pᵀ g` (velocity and acceleration by Newmark's
+    /// `∂v/∂u`, `∂a/∂u`). This saves the history load and, with f32 factors, the `K_eff u0`
+    /// product of a second whole step; the solve stays.
+    pub fn solve_full_from_rest(&mut self, t: f64, dt: f64, g: &[f64]) -> Result<(), SolverError> {
+        if !self.rest_trial.take().is_some_and(|d| (d - dt).abs() <= 1e-9 * d) {
+            return self.solve_full(t, dt, g);
+        }
+        self.support_load(g);
+        let mut du = std::mem::take(&mut self.load);
+        // The step's own solve: refined or in f32 as the step precision says.
+        self.newmark.solve_effective(&mut du);
+        let (dv_du, da_du) = self.newmark.coefficients().update(0.0, 0.0, 0.0, 1.0);
+        let s = self.history.trial_mut();
+        for i in 0..du.len() {
+            s.u[i] += du[i];
+            s.v[i] += dv_du * du[i];
+            s.a[i] += da_du * du[i];
+        }
+        self.load = du;
+        self.recover(t);
+        Ok(())
     }
 
     /// The trial state's deviator stress per element (Eq. 9) and record at `t`.
@@ -85,6 +120,7 @@ impl Core {
         }
         let dt = self.newmark.coefficients().dt;
         self.solve_state(dt, &vec![0.0; self.supports.len()])?;
+        self.rest_trial = Some(dt);
         let (s0, s1) = (self.history.current(), self.history.trial());
         let on = |u: &[f64]| -> Vec<f64> { self.supports.iter().map(|p| project(p, u)).collect() };
         Ok(Some(Prepared { y0: on(&s1.u), pu: on(&s0.u), pv: on(&s0.v), pa: on(&s0.a) }))

@@ -216,6 +216,7 @@ impl Continuum {
             monitors,
             condensation,
             prepare_by_solve: !full && response.is_some(),
+            rest_trial: None,
             trial_stress: vec![0.0; mesh_elements],
             load: vec![0.0; n],
             prepared_next: None,
@@ -351,7 +352,7 @@ impl Solver for Continuum {
         let core = self.core.get()?;
         let accepted = match pending {
             Some(Pending { t, dt, g }) => {
-                core.solve_full(t, dt, &g)?;
+                core.solve_full_from_rest(t, dt, &g)?;
                 self.trial_stress.copy_from_slice(&core.trial_stress);
                 Some((t, g))
             }
@@ -401,6 +402,7 @@ impl Solver for Continuum {
         // A failed job reports at the next call that needs the core.
         if self.take_stress().is_ok() {
             if let Ok(core) = self.core.get() {
+                core.rest_trial = None;
                 core.history.rollback();
                 if let Some(c) = core.condensation.as_mut() {
                     c.invalidate();

@@ -110,6 +110,8 @@ fn condensed_soil_equals_the_direct_step() {
                 scale = scale.max(out_d[i].abs());
             }
         }
+        // The accepted step is the step at rest plus the forces' response (Core::solve_full_from_rest).
+        assert_eq!(response.core.get().unwrap().rest_trial, Some(1e-3), "the step at rest is in the trial buffer");
         for soil in [&mut direct, &mut condensed, &mut response] {
             soil.accept().unwrap();
             soil.commit().unwrap();
@@ -167,6 +169,21 @@ fn precision_gap(extra: &str, length: f64) -> (f64, f64, usize) {
     let geometry = format!("[geometry]\nx_min = 0.0\nx_max = {length}\nelement_x = 1.0\n");
     let gap = response_gap(&format!("step_precision = \"double\"\n{extra}{geometry}"), &format!("step_precision = \"single\"\n{extra}{geometry}"), length, false, 40);
     (gap.steps.0, gap.steps.1, gap.step_factor_entries)
+}
+
+/// The interface response alone in single-precision steps on f32 factors (`paper-resolution`'s
+/// setting) against f64 steps: its accepted step, the step at rest plus the support forces'
+/// response (`Core::solve_full_from_rest`), keeps the f32 error of the direct soil's
+/// single-precision step.
+#[test]
+fn interface_response_alone_keeps_the_single_precision_error() {
+    let geometry = "factor_precision = \"single\"\n[geometry]\nx_min = 0.0\nx_max = 30.0\nelement_x = 1.0\n";
+    let double = format!("step_precision = \"double\"\n{geometry}");
+    let direct = response_gap(&double, &format!("interface_condensation = false\n{geometry}"), 30.0, true, 40);
+    let response = response_gap(&double, &format!("interface_condensation = \"response\"\n{geometry}"), 30.0, true, 40);
+    println!("single-precision steps against f64: direct {:.1e} / {:.1e}, interface response alone {:.1e} / {:.1e} (displacement / deviator stress)", direct.steps.0, direct.steps.1, response.steps.0, response.steps.1);
+    assert!(response.steps.0 <= 2.0 * direct.steps.0 + 1e-9 && response.steps.1 <= 2.0 * direct.steps.1 + 1e-9, "response {:?}, direct {:?}", response.steps, direct.steps);
+    assert!(response.steps.0 <= 1e-5 && response.steps.1 <= 1e-5, "{:?}", response.steps);
 }
 
 /// How far two soils' responses lie apart ([`response_gap`]): the largest differences of

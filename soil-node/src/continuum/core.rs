@@ -74,6 +74,15 @@ impl Core {
         let mut du = std::mem::take(&mut self.load);
         // The step's own solve: refined or in f32 as the step precision says.
         self.newmark.solve_effective(&mut du);
+        self.add_to_trial(&du);
+        self.load = du;
+        self.recover(t);
+        Ok(())
+    }
+
+    /// Add the displacement `du` to the trial state, with the velocity and acceleration
+    /// Newmark's update gives it (`∂v/∂u`, `∂a/∂u` of the step).
+    fn add_to_trial(&mut self, du: &[f64]) {
         let (dv_du, da_du) = self.newmark.coefficients().update(0.0, 0.0, 0.0, 1.0);
         let s = self.history.trial_mut();
         for i in 0..du.len() {
@@ -81,9 +90,6 @@ impl Core {
             s.v[i] += dv_du * du[i];
             s.a[i] += da_du * du[i];
         }
-        self.load = du;
-        self.recover(t);
-        Ok(())
     }
 
     /// The trial state's deviator stress per element (Eq. 9) and record at `t`.
@@ -142,13 +148,7 @@ impl Core {
         let mut du = std::mem::take(&mut self.load);
         du.iter_mut().for_each(|v| *v = 0.0);
         c.add_response(dg, &mut du);
-        let (dv_du, da_du) = self.newmark.coefficients().update(0.0, 0.0, 0.0, 1.0);
-        let s = self.history.trial_mut();
-        for i in 0..du.len() {
-            s.u[i] += du[i];
-            s.v[i] += dv_du * du[i];
-            s.a[i] += da_du * du[i];
-        }
+        self.add_to_trial(&du);
         self.load = du;
         self.recover(t);
         self.history.accept()?;

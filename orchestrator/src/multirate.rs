@@ -22,6 +22,10 @@
 //! `pass_vehicle_track` (2, with `contact_step` per sub-step), `step_soil` (3), `iterate` (the
 //! passes and the test of 4) and `commit`.
 //!
+//! With `[coupling.track_soil] jacobian = "probed"` the first regular window first probes the
+//! track-soil Jacobian with the wheel-rail forces held (`precondition`), and every scheme then
+//! iterates the map it preconditions ([`crate::coupling::preconditioner`]).
+//!
 //! With `run.static_start` a static window comes first: the same iterations with `dt = 0`
 //! trials at t = 0, so the run starts from the static equilibrium of the coupled system under
 //! the loads of t = 0 (no transient from dropping the train on the track).
@@ -31,7 +35,8 @@ use std::time::{Duration, Instant};
 use tttz_protocol::Role;
 
 use crate::coupling::convergence::Residual;
-use crate::coupling::{Accelerator, Convergence, CouplingSettings, IterationStats, OnDivergence};
+use crate::coupling::preconditioner::Preconditioner;
+use crate::coupling::{Accelerator, Convergence, CouplingSettings, IterationStats, Jacobian, OnDivergence};
 use crate::error::RunError;
 use crate::scenario::Scenario;
 use crate::subsystem::Subsystem;
@@ -42,6 +47,11 @@ use crate::wiring::{shared_ports, weights, Plan};
 /// 0.05-0.07 per pass, measured with `TTTZ_LOG=orchestrator=debug`): the contact's forcing
 /// term assumes this.
 const CONTRACTION: f64 = 0.05;
+/// The same with the probed Jacobian (`jacobian = "probed"`): a tight pass shrinks the residual
+/// 1e-4 times (the quick passage: 0.06 -> 5e-6 -> 1.5e-9), so the contact is almost tight from
+/// the second pass on. Measured on the quick passage's first 0.3 s, track solves per sub-step
+/// and instant (passes times contact iterations): 9.51 with 0.05, 9.59 with 1e-2, 8.76 with 1e-3.
+const CONTRACTION_PRECONDITIONED: f64 = 1e-3;
 
 /// The nodes one run couples. Vehicle, soil and settlement are optional.
 pub struct Graph<'a> {
@@ -87,6 +97,10 @@ pub struct MarchStats {
     pub static_start_seconds: f64,
     /// Set by the run after the march: a study's settle and rest, and collecting the records.
     pub settle_and_rest_seconds: f64,
+    /// The probed track-soil Jacobian (`jacobian = "probed"`): its iterated entries (0: none)
+    /// and the wall time of its probes (or of reading it from a study's cache).
+    pub jacobian_seconds: f64,
+    pub jacobian_entries: usize,
     pub finish_seconds: f64,
 }
 
@@ -108,6 +122,9 @@ struct Interface {
     weights: Vec<f64>,
     /// Scaled iterate, image and next iterate of the iterated entries.
     scaled: [Vec<f64>; 3],
+    /// `(I - J0)⁻¹` of a probed Jacobian model, once there is one: the schemes then iterate
+    /// the preconditioned map ([`Preconditioner`]).
+    preconditioner: Option<Preconditioner>,
 }
 
 /// The entry range of each port in an interface vector laid out as `ports`.
@@ -142,6 +159,7 @@ impl Interface {
             convergence: Convergence { relative: settings.tolerance, absolute: settings.absolute_tolerance, tested },
             weights,
             scaled: [vec![0.0; m], vec![0.0; m], vec![0.0; m]],
+            preconditioner: None,
         }
     }
 
@@ -151,8 +169,15 @@ impl Interface {
         let [xs, xts, next] = &mut self.scaled;
         let w = &self.weights;
         for (k, &i) in self.iterated.iter().enumerate() {
-            xs[k] = x[i] * w[k];
-            xts[k] = x_tilde[i] * w[k];
+            xs[k] = x[i];
+            xts[k] = x_tilde[i];
+        }
+        if let Some(p) = &self.preconditioner {
+            p.apply(xs, xts);
+        }
+        for ((a, b), wk) in xs.iter_mut().zip(xts.iter_mut()).zip(w) {
+            *a *= wk;
+            *b *= wk;
         }
         match (&mut self.fallback, self.on_fallback) {
             (Some(f), true) => f.next(xs, xts, next),
@@ -409,6 +434,39 @@ struct Marcher {
     scratch: Scratch,
     clock: Clock,
     stats: MarchStats,
+    /// Whether the track-soil Jacobian model has been probed or read (once per run), and
+    /// where it is kept with the key of the interface it belongs to.
+    jacobian_probed: bool,
+    jacobian_cache: Option<(std::path::PathBuf, u64)>,
+}
+
+/// What a probed track-soil Jacobian depends on: the steps, the interface springs, the soil
+/// and the track, without the voids under it (a study's passages differ by them; the model
+/// stays a good preconditioner) and the number of iterated entries.
+fn jacobian_key(sc: &Scenario, entries: usize) -> u64 {
+    use std::hash::{Hash, Hasher};
+    // SipHash with fixed keys: the same key from run to run of one build.
+    #[allow(deprecated)]
+    let mut h = std::hash::SipHasher::new();
+    (sc.dt_r.to_bits(), sc.n_tm, entries, &sc.interfaces).hash(&mut h);
+    for node in &sc.nodes {
+        let section = match node.role {
+            Role::Soil => node.section.clone(),
+            Role::Track => {
+                let mut t: toml::Table = toml::from_str(&node.section).unwrap_or_default();
+                if let Some(toml::Value::Table(support)) = t.get_mut("support") {
+                    support.remove("voids");
+                    if support.is_empty() {
+                        t.remove("support");
+                    }
+                }
+                toml::to_string(&t).unwrap_or_default()
+            }
+            _ => continue,
+        };
+        (node.role as u8, &node.model, section).hash(&mut h);
+    }
+    h.finish()
 }
 
 impl Marcher {
@@ -449,6 +507,11 @@ impl Marcher {
             scratch,
             clock: Clock::default(),
             stats: MarchStats::default(),
+            jacobian_probed: false,
+            jacobian_cache: sc.jacobian_cache.clone().map(|p| {
+                let entries = master.soil_interface_ports.iter().filter(|p| crate::wiring::iterated(p)).map(|p| p.len).sum();
+                (p, jacobian_key(sc, entries))
+            }),
         })
     }
 
@@ -463,6 +526,9 @@ impl Marcher {
 
     /// Steps 2-4, passes until the soil's image of the track agrees with the iterate.
     fn iterate(&mut self, g: &mut Graph, w: &Window) -> Result<Passes, RunError> {
+        if self.ts.settings.jacobian == Jacobian::Probed && !self.jacobian_probed && !w.is_static && g.soil.is_some() {
+            self.precondition(g, w)?;
+        }
         self.ts.begin(&self.scratch.x);
         self.scratch.f_window_start.copy_from_slice(&self.committed.f_last);
         let mut p = Passes { iterations: 0, residual: Residual { norm: 0.0, reference: 0.0 }, converged: g.soil.is_none(), contact_sum: 0, contact_max: 0, contact_solves: 0 };
@@ -485,7 +551,7 @@ impl Marcher {
             if p.iterations == 1 && !w.is_static {
                 self.committed.first_residual = residual.relative();
             }
-            expected = residual.relative() * CONTRACTION;
+            expected = residual.relative() * if self.ts.preconditioner.is_some() { CONTRACTION_PRECONDITIONED } else { CONTRACTION };
             if self.ts.convergence.is_converged(residual) {
                 if loose {
                     // Run this interface state again with the contact at its tolerance.
@@ -508,6 +574,110 @@ impl Marcher {
         self.contact.convergence.relative = tight;
         self.stats.track_soil.record(p.iterations, p.converged);
         Ok(p)
+    }
+
+    /// The track-soil Jacobian model `J0 = dH/dx` at this window's prediction with the
+    /// wheel-rail forces held at the last committed ones, as the interface's preconditioner:
+    /// one pass of the track's sub-steps and one soil trial per iterated entry. Track and soil
+    /// are linear at a fixed step (up to the voids' contact, which the small probe keeps), so
+    /// the difference quotients are the derivatives, and the model holds for the whole run;
+    /// what it leaves out is the wheels' response, which the scheme's secants learn. Leaves
+    /// the track rolled back to `t0` (the window's first pass starts there).
+    fn precondition(&mut self, g: &mut Graph, w: &Window) -> Result<(), RunError> {
+        /// Probe of an entry, as a fraction of the largest scaled iterated entry (a velocity
+        /// entry's probe is the same over `dt/2`): large against the soil's single-precision
+        /// rounding of a step (3e-7 of its increment, itself a few per cent of the state), and
+        /// exact for any size as long as no void under the track opens or closes. An interface
+        /// at rest is probed by 1e-9 of its unit (m or N).
+        const PROBE: f64 = 1e-3;
+        let started = Instant::now();
+        let iterated = self.ts.iterated.clone();
+        let weights = self.ts.weights.clone();
+        let m = iterated.len();
+        self.jacobian_probed = true;
+        if let Some(p) = self.jacobian_cache.as_ref().and_then(|(path, key)| Preconditioner::load(path, *key, m)) {
+            self.ts.preconditioner = Some(p);
+            self.stats.jacobian_seconds = started.elapsed().as_secs_f64();
+            self.stats.jacobian_entries = m;
+            tracing::info!(entries = m, seconds = self.stats.jacobian_seconds, "track-soil Jacobian read from the study's cache");
+            return Ok(());
+        }
+        let mut x = self.scratch.x.clone();
+        let scale = iterated.iter().zip(&weights).map(|(&i, wk)| (x[i] * wk).abs()).fold(0.0, f64::max);
+        let probe = if scale > 0.0 { PROBE * scale } else { 1e-9 };
+        let base = self.probe_image(g, w, &x)?;
+        let mut j0 = vec![0.0; m * m];
+        // A port whose entries, all probed at once, leave the image as it was has zero
+        // columns (the soil velocities when the track-soil contact has no damping): its
+        // entries are not probed one by one.
+        let mut probed = vec![true; m];
+        for range in self.ts.ranges.clone() {
+            for k in range.clone() {
+                x[iterated[k]] += probe / weights[k];
+            }
+            let image = self.probe_image(g, w, &x)?;
+            for k in range.clone() {
+                x[iterated[k]] = self.scratch.x[iterated[k]];
+            }
+            if image == base {
+                probed[range].fill(false);
+            }
+        }
+        for (k, &i) in iterated.iter().enumerate() {
+            if !probed[k] {
+                continue;
+            }
+            let h = probe / weights[k];
+            let x_i = x[i];
+            x[i] = x_i + h;
+            let image = self.probe_image(g, w, &x)?;
+            x[i] = x_i;
+            for (r, &ir) in iterated.iter().enumerate() {
+                j0[r + m * k] = (image[ir] - base[ir]) / h;
+            }
+        }
+        self.clock.time(Role::Track, || g.track.rollback(w.step0, w.t0))?;
+        self.ts.preconditioner = Preconditioner::from_jacobian(m, &j0);
+        if let (Some((path, key)), Some(p)) = (&self.jacobian_cache, &self.ts.preconditioner) {
+            let saved = path.parent().map_or(Ok(()), std::fs::create_dir_all).and_then(|_| p.save(path, *key));
+            if let Err(e) = saved {
+                tracing::warn!(path = %path.display(), %e, "the probed track-soil Jacobian could not be kept for the next passages");
+            }
+        }
+        self.stats.jacobian_entries = m;
+        self.stats.jacobian_seconds = started.elapsed().as_secs_f64();
+        match &self.ts.preconditioner {
+            Some(_) => tracing::info!(entries = m, probed = probed.iter().filter(|&&p| p).count(), seconds = self.stats.jacobian_seconds, "track-soil Jacobian probed"),
+            None => tracing::warn!(entries = m, "the probed track-soil Jacobian leaves I - J0 singular; the interface iterates without it"),
+        }
+        Ok(())
+    }
+
+    /// The soil's image `H(x)` of one track pass over the window with the wheel-rail forces
+    /// held (the probes of [`Marcher::precondition`]).
+    fn probe_image(&mut self, g: &mut Graph, w: &Window, x: &[f64]) -> Result<Vec<f64>, RunError> {
+        self.clock.time(Role::Track, || g.track.rollback(w.step0, w.t0))?;
+        let sc = &mut self.scratch;
+        self.plans.f_to_track.apply(&self.committed.f_last, &mut sc.track_in);
+        for j in 1..=w.n_sub {
+            let (step, t) = w.sub_step(j);
+            let s = j as f64 / w.n_sub as f64;
+            for ((xs, x0), xi) in sc.x_sub.iter_mut().zip(&self.committed.x0).zip(x) {
+                *xs = x0 + (xi - x0) * s;
+            }
+            self.plans.x_to_track.apply(&sc.x_sub, &mut sc.track_in);
+            let out = self.clock.time(Role::Track, || g.track.trial(step, t, w.h_r, &sc.track_in))?;
+            sc.track_out.copy_from_slice(out);
+            if j < w.n_sub {
+                self.clock.time(Role::Track, || g.track.accept(step, t))?;
+            }
+        }
+        let soil = g.soil.as_deref_mut().expect("probed with a soil node");
+        self.plans.track_to_soil.apply(&sc.track_out, &mut sc.soil_in);
+        let out = self.clock.time(Role::Soil, || soil.trial(w.soil_step, w.t1, w.h_z, &sc.soil_in))?;
+        let mut image = vec![0.0; x.len()];
+        self.plans.soil_to_x.apply(out, &mut image);
+        Ok(image)
     }
 
     /// Back to `t0` for another pass.
@@ -751,5 +921,36 @@ mod tests {
                 assert!((a - e).abs() <= 1e-6 * e, "{a} against {e}");
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod jacobian_key_tests {
+    use super::*;
+
+    /// A study's passages share the probed Jacobian: its key ignores the voids under the track
+    /// (none, or a list) and changes with the step and the interface springs.
+    #[test]
+    fn the_key_ignores_the_voids_and_follows_the_steps() {
+        let text = crate::scenario::built_in("quick").unwrap();
+        let base = Scenario::parse(text, std::path::PathBuf::from(".")).unwrap();
+        let key = |sc: &Scenario| jacobian_key(sc, 816);
+        let mut voids = base.clone();
+        let track = voids.nodes.iter_mut().find(|n| n.role == Role::Track).unwrap();
+        let mut t: toml::Table = toml::from_str(&track.section).unwrap();
+        let support = t.entry("support").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        support.as_table_mut().unwrap().insert("voids".into(), toml::Value::Array(vec![toml::Value::Integer(3), toml::Value::Integer(7)]));
+        track.section = toml::to_string(&t).unwrap();
+        assert_eq!(key(&voids), key(&base), "the voids do not change the key");
+        let mut dt = base.clone();
+        dt.dt_r *= 0.5;
+        assert_ne!(key(&dt), key(&base));
+        let mut springs = base.clone();
+        let mut t: toml::Table = toml::from_str(&springs.interfaces).unwrap();
+        t.insert("support_stiffness_per_area".into(), toml::Value::Float(2.0e9));
+        springs.interfaces = toml::to_string(&t).unwrap();
+        assert_ne!(springs.interfaces, base.interfaces);
+        assert_ne!(key(&springs), key(&base));
+        assert_ne!(jacobian_key(&base, 815), key(&base));
     }
 }

@@ -183,6 +183,10 @@ pub struct IterationSummary {
     pub unconverged_instants: usize,
     /// Instants that started again with the fallback scheme (`fallback`).
     pub fallback_instants: usize,
+    /// Track-soil with `jacobian = "probed"`: the model's iterated entries (0: none) and the
+    /// wall time of its probes, or of reading it from the study's cache, s.
+    pub jacobian_entries: usize,
+    pub jacobian_seconds: f64,
 }
 
 impl IterationSummary {
@@ -194,6 +198,8 @@ impl IterationSummary {
             max_iterations: s.max_iterations,
             unconverged_instants: s.unconverged,
             fallback_instants: s.fallbacks,
+            jacobian_entries: 0,
+            jacobian_seconds: 0.0,
         }
     }
 }

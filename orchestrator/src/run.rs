@@ -142,7 +142,9 @@ pub fn run_passage(scenario: &Scenario, options: &RunOptions, hook: Option<&mut 
                 return Err((e, Some(dir)));
             }
             if scenario.node(Role::Soil).is_some() {
-                summary.track_soil = Some(IterationSummary::new(scenario.track_soil.scheme.as_str(), &stats.track_soil));
+                let mut ts = IterationSummary::new(scenario.track_soil.scheme.as_str(), &stats.track_soil);
+                (ts.jacobian_entries, ts.jacobian_seconds) = (stats.jacobian_entries, stats.jacobian_seconds);
+                summary.track_soil = Some(ts);
             }
             if scenario.node(Role::Vehicle).is_some() {
                 summary.contact = Some(IterationSummary::new(scenario.contact.scheme.as_str(), &stats.contact));

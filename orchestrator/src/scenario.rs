@@ -254,6 +254,10 @@ pub struct Scenario {
     /// The scenario text as given, saved with the results.
     pub text: String,
     pub study: StudySettings,
+    /// Where the probed track-soil Jacobian (`[coupling.track_soil] jacobian = "probed"`) is
+    /// kept between runs on the same interface: a study's passages share one (it sets this);
+    /// None: every run probes its own.
+    pub jacobian_cache: Option<PathBuf>,
 }
 
 impl Scenario {
@@ -341,6 +345,9 @@ impl Scenario {
             return Err(err("coupling.track_soil.fallback", "a fallback scheme is for the wheel-rail contact only (`[coupling.contact] fallback`)"));
         }
         contact.validate("coupling.contact").map_err(|(f, r)| err(f, r))?;
+        if contact.jacobian != crate::coupling::Jacobian::None {
+            return Err(err("coupling.contact.jacobian", "a probed Jacobian is for the track-soil interface only (`[coupling.track_soil] jacobian`)"));
+        }
 
         let mut nodes = Vec::new();
         for (role, table) in [
@@ -394,6 +401,7 @@ impl Scenario {
                 }
                 st
             },
+            jacobian_cache: None,
         })
     }
 }
@@ -467,6 +475,10 @@ mod tests {
         assert_eq!(parse(MINIMAL).unwrap().contact, d);
         let e = parse(&format!("{MINIMAL}[coupling.track_soil]\nfallback = \"aitken\"\n")).unwrap_err();
         assert_eq!(e.field, "coupling.track_soil.fallback", "{e}");
+        let s = parse(&format!("{MINIMAL}[coupling.track_soil]\njacobian = \"probed\"\n")).unwrap();
+        assert_eq!(s.track_soil.jacobian, crate::coupling::Jacobian::Probed);
+        let e = parse(&format!("{MINIMAL}[coupling.contact]\njacobian = \"probed\"\n")).unwrap_err();
+        assert_eq!(e.field, "coupling.contact.jacobian", "{e}");
     }
 
     #[test]

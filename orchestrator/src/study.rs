@@ -269,6 +269,10 @@ fn rigid_across(points: &[[f64; 3]], s: &mut [f64]) {
 /// The passage scenario of a jump step: the base with the track as the study left it.
 /// The study's folder for the 3D soil's kept setup (`[soil] setup_cache`).
 const SOIL_SETUP: &str = "state/soil-setup";
+/// The study's file for the probed track-soil Jacobian (`jacobian = "probed"`): probed in the
+/// first passage, read by the others (the interface is the same; its voids are not, which the
+/// passes' secants learn).
+const JACOBIAN_CACHE: &str = "state/track-soil-jacobian.bin";
 
 /// One passage of the study: the base scenario with the rail irregularity and voids the last
 /// jump step left, and the 3D soil's setup kept in `soil_setup` (computed once per set of
@@ -409,7 +413,8 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
                 b.set_message(format!("jump step {k}: passage, N_p = {}", state.total_cycles));
             }
             let irregularity = state.irregularity.as_ref().map(|p| dir.join(p));
-            let sc = passage_scenario(scenario, irregularity.as_deref(), &state.voids, &dir.join(SOIL_SETUP))?;
+            let mut sc = passage_scenario(scenario, irregularity.as_deref(), &state.voids, &dir.join(SOIL_SETUP))?;
+            sc.jacobian_cache = Some(dir.join(JACOBIAN_CACHE));
             let mut hook = StudyHook {
                 restore: match &state.settlement_checkpoint {
                     Some(p) => Some(std::fs::read(dir.join(p)).map_err(|e| RunError::io(dir.join(p), e))?),

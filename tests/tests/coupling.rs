@@ -151,6 +151,40 @@ fn issue2_multi_rate_difference_to_monolithic_is_small_and_grows_with_n_tm() {
     }
 }
 
+/// Issue 19: the track-soil fixed point preconditioned by its probed Jacobian (wheel-rail forces
+/// held) has the same solution, the monolithic one at N_TM = 1, in no more passes; Gauss-Seidel
+/// on the preconditioned map (the chord method) in a few instead of tens.
+#[test]
+fn issue19_a_probed_track_soil_jacobian_gives_the_same_solution_in_fewer_passes() {
+    let scratch = Scratch::new("issue19-jacobian");
+    println!("strongly coupled system: scheme, N_TM, track-soil it/instant plain / probed, max rel. diff plain / probed");
+    for n_tm in [1u32, 4] {
+        for scheme in ["gauss-seidel", "iqn-ils"] {
+            let text = scenario(n_tm, scheme);
+            let probed_text = text.replacen("[coupling.track_soil]\n", "[coupling.track_soil]\njacobian = \"probed\"\n", 1);
+            assert_ne!(text, probed_text);
+            let (ts, _, worst) = run_and_compare(&scratch, &format!("{scheme}-{n_tm}"), &text);
+            let name = format!("{scheme}-{n_tm}-probed");
+            let (ts_p, _, worst_p) = run_and_compare(&scratch, &name, &probed_text);
+            println!("{scheme:<13} {n_tm:>2} {ts:>6.2} {ts_p:>6.2} {worst:.2e} {worst_p:.2e}");
+            let summary = read_summary(&scratch.dir.join(&name));
+            assert!(summary["track_soil"]["jacobian_entries"].as_u64().unwrap() > 0, "the Jacobian was probed");
+            if n_tm == 1 {
+                assert!(worst_p < 1e-6, "{scheme}: N_TM = 1 with the probed Jacobian differs from monolithic by {worst_p:e}");
+            }
+            // Both converge to the same fixed point (to the 1e-9 tolerance, times the scale).
+            assert!((worst_p - worst).abs() < 1e-6, "{scheme}, N_TM = {n_tm}: {worst_p:e} against {worst:e}");
+            // Gauss-Seidel becomes the chord method: a few passes instead of tens. IQN-ILS on
+            // this one-point interface learns the exact secant itself; the model keeps it there.
+            if scheme == "gauss-seidel" {
+                assert!(ts_p < 0.3 * ts, "N_TM = {n_tm}: {ts_p} passes per instant with the probed Jacobian against {ts}");
+            } else {
+                assert!(ts_p <= ts + 1e-9, "N_TM = {n_tm}: {ts_p} passes per instant with the probed Jacobian against {ts}");
+            }
+        }
+    }
+}
+
 #[test]
 fn in_process_transport_gives_the_same_numbers_as_processes() {
     let scratch = Scratch::new("transport");

@@ -10,6 +10,9 @@
 //! - [`iqn_ils`]: interface quasi-Newton with inverse Jacobian from a least-squares model
 //!   (Degroote, Bathe and Vierendeels 2009), reusing previous instants' columns.
 //!
+//! Any scheme may iterate a preconditioned map instead of `H` ([`preconditioner`]: a probed
+//! linear model of the interface Jacobian, the track-soil interface's `jacobian = "probed"`).
+//!
 //! All schemes work on a scaled vector (`crate::wiring::weights`: velocities times `dt/2`, the
 //! displacement change a velocity change makes over one Newmark step) so that displacements
 //! and velocities weigh alike in the least-squares problems, and on the iterated entries only:
@@ -20,6 +23,7 @@ pub mod block_broyden;
 pub mod convergence;
 pub mod gauss_seidel;
 pub mod iqn_ils;
+pub mod preconditioner;
 
 use serde::{Deserialize, Serialize};
 
@@ -64,6 +68,19 @@ impl Fallback {
             Fallback::Aitken => Some(Scheme::Aitken),
         }
     }
+}
+
+/// A linear model of the interface Jacobian that preconditions the fixed point
+/// ([`preconditioner`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Jacobian {
+    /// The scheme iterates `H` itself.
+    None,
+    /// Track-soil only: `J0 = dH/dx` with the wheel-rail forces held, probed once per run in
+    /// its first window (one pass of the track's sub-steps and one soil trial per iterated
+    /// entry); the scheme iterates `x + (I - J0)⁻¹ (H(x) - x)`.
+    Probed,
 }
 
 /// What to do when an instant does not converge within `max_iterations`.
@@ -113,6 +130,8 @@ pub struct CouplingSettings {
     pub aitken_per_port: bool,
     /// Aitken: start each instant from the previous instant's factors instead of `relaxation`.
     pub aitken_carry: bool,
+    /// Track-soil only: precondition the fixed point with a probed Jacobian ([`Jacobian`]).
+    pub jacobian: Jacobian,
 }
 
 impl Default for CouplingSettings {
@@ -130,6 +149,7 @@ impl Default for CouplingSettings {
             contact_forcing: 1e-2,
             aitken_per_port: false,
             aitken_carry: true,
+            jacobian: Jacobian::None,
         }
     }
 }

@@ -35,7 +35,7 @@ use std::time::{Duration, Instant};
 use tttz_protocol::Role;
 
 use crate::coupling::convergence::Residual;
-use crate::coupling::preconditioner::Preconditioner;
+use crate::coupling::preconditioner::{JacobianModel, Preconditioner, Void};
 use crate::coupling::{Accelerator, Convergence, CouplingSettings, IterationStats, Jacobian, OnDivergence};
 use crate::error::RunError;
 use crate::scenario::Scenario;
@@ -101,6 +101,9 @@ pub struct MarchStats {
     /// and the wall time of its probes (or of reading it from a study's cache).
     pub jacobian_seconds: f64,
     pub jacobian_entries: usize,
+    /// The entries probed this run (all of them, those near the voids that changed, or 0 when
+    /// the model was read).
+    pub jacobian_probes: usize,
     pub finish_seconds: f64,
 }
 
@@ -172,7 +175,7 @@ impl Interface {
             xs[k] = x[i];
             xts[k] = x_tilde[i];
         }
-        if let Some(p) = &self.preconditioner {
+        if let Some(p) = &mut self.preconditioner {
             p.apply(xs, xts);
         }
         for ((a, b), wk) in xs.iter_mut().zip(xts.iter_mut()).zip(w) {
@@ -438,11 +441,14 @@ struct Marcher {
     /// where it is kept with the key of the interface it belongs to.
     jacobian_probed: bool,
     jacobian_cache: Option<(std::path::PathBuf, u64)>,
+    /// x of each iterated soil interface entry, m ([`JacobianModel::columns_near_changed_voids`]).
+    entry_x: Vec<f64>,
 }
 
 /// What a probed track-soil Jacobian depends on: the steps, the interface springs, the soil
-/// and the track, without the voids under it (a study's passages differ by them; the model
-/// stays a good preconditioner) and the number of iterated entries.
+/// (not the folder of its setup) and the track without the voids under it (a study's passages
+/// differ by them, and the model is probed again near those that change) and the number of
+/// iterated entries.
 fn jacobian_key(sc: &Scenario, entries: usize) -> u64 {
     use std::hash::{Hash, Hasher};
     // SipHash with fixed keys: the same key from run to run of one build.
@@ -451,7 +457,12 @@ fn jacobian_key(sc: &Scenario, entries: usize) -> u64 {
     (sc.dt_r.to_bits(), sc.n_tm, entries, &sc.interfaces).hash(&mut h);
     for node in &sc.nodes {
         let section = match node.role {
-            Role::Soil => node.section.clone(),
+            // Where the soil keeps its setup is not what it is (a moved study keeps its model).
+            Role::Soil => {
+                let mut t: toml::Table = toml::from_str(&node.section).unwrap_or_default();
+                t.remove("setup_cache");
+                toml::to_string(&t).unwrap_or_default()
+            }
             Role::Track => {
                 let mut t: toml::Table = toml::from_str(&node.section).unwrap_or_default();
                 if let Some(toml::Value::Table(support)) = t.get_mut("support") {
@@ -467,6 +478,25 @@ fn jacobian_key(sc: &Scenario, entries: usize) -> u64 {
         (node.role as u8, &node.model, section).hash(&mut h);
     }
     h.finish()
+}
+
+/// The track's support points without contact (voids) as `[x, y]`, m: the entries of its
+/// support port whose area is 0 where its area in contact is not (protocol version 3).
+fn track_voids(track: &tttz_protocol::NodeInfo) -> Vec<Void> {
+    let Some(port) = track.outputs.iter().find(|p| p.support_areas.len() == p.len && p.areas.len() == p.len && p.points.len() == p.len) else {
+        return Vec::new();
+    };
+    (0..port.len).filter(|&i| port.areas[i] == 0.0 && port.support_areas[i] > 0.0).map(|i| [port.points[i][0], port.points[i][1]]).collect()
+}
+
+/// The x along the track of each iterated entry of the soil interface, m (NaN where its port
+/// gives no points).
+fn entry_x(ports: &[tttz_protocol::PortSpec]) -> Vec<f64> {
+    ports
+        .iter()
+        .filter(|p| crate::wiring::iterated(p))
+        .flat_map(|p| (0..p.len).map(move |i| if p.points.len() == p.len { p.points[i][0] } else { f64::NAN }))
+        .collect()
 }
 
 impl Marcher {
@@ -508,6 +538,7 @@ impl Marcher {
             clock: Clock::default(),
             stats: MarchStats::default(),
             jacobian_probed: false,
+            entry_x: entry_x(&master.soil_interface_ports),
             jacobian_cache: sc.jacobian_cache.clone().map(|p| {
                 let entries = master.soil_interface_ports.iter().filter(|p| crate::wiring::iterated(p)).map(|p| p.len).sum();
                 (p, jacobian_key(sc, entries))
@@ -595,59 +626,83 @@ impl Marcher {
         let weights = self.ts.weights.clone();
         let m = iterated.len();
         self.jacobian_probed = true;
-        if let Some(p) = self.jacobian_cache.as_ref().and_then(|(path, key)| Preconditioner::load(path, *key, m)) {
-            self.ts.preconditioner = Some(p);
-            self.stats.jacobian_seconds = started.elapsed().as_secs_f64();
-            self.stats.jacobian_entries = m;
-            tracing::info!(entries = m, seconds = self.stats.jacobian_seconds, "track-soil Jacobian read from the study's cache");
-            return Ok(());
-        }
+        let voids = track_voids(g.track.info());
+        let radius = self.ts.settings.jacobian_void_radius;
+        let kept = self.jacobian_cache.as_ref().and_then(|(path, key)| JacobianModel::load(path, *key, m));
+        // Which columns to probe: none if the kept model's voids are these, those near the
+        // voids that changed, or all without a kept model.
+        let (mut model, columns) = match kept {
+            Some((model, p)) => {
+                let columns = if radius > 0.0 { model.columns_near_changed_voids(&self.entry_x, &voids, radius) } else { Vec::new() };
+                if columns.is_empty() {
+                    self.ts.preconditioner = Some(p);
+                    self.stats.jacobian_seconds = started.elapsed().as_secs_f64();
+                    self.stats.jacobian_entries = m;
+                    tracing::info!(entries = m, seconds = self.stats.jacobian_seconds, "track-soil Jacobian read from the study's cache");
+                    return Ok(());
+                }
+                (model, columns)
+            }
+            None => (JacobianModel::new(m, &vec![0.0; m * m], Vec::new()), (0..m).collect()),
+        };
+        let full = columns.len() == m;
         let mut x = self.scratch.x.clone();
         let scale = iterated.iter().zip(&weights).map(|(&i, wk)| (x[i] * wk).abs()).fold(0.0, f64::max);
         let probe = if scale > 0.0 { PROBE * scale } else { 1e-9 };
         let base = self.probe_image(g, w, &x)?;
-        let mut j0 = vec![0.0; m * m];
         // A port whose entries, all probed at once, leave the image as it was has zero
         // columns (the soil velocities when the track-soil contact has no damping): its
-        // entries are not probed one by one.
+        // entries are not probed one by one (and their columns, zero, not again).
         let mut probed = vec![true; m];
-        for range in self.ts.ranges.clone() {
-            for k in range.clone() {
-                x[iterated[k]] += probe / weights[k];
-            }
-            let image = self.probe_image(g, w, &x)?;
-            for k in range.clone() {
-                x[iterated[k]] = self.scratch.x[iterated[k]];
-            }
-            if image == base {
-                probed[range].fill(false);
+        if full {
+            for range in self.ts.ranges.clone() {
+                for k in range.clone() {
+                    x[iterated[k]] += probe / weights[k];
+                }
+                let image = self.probe_image(g, w, &x)?;
+                for k in range.clone() {
+                    x[iterated[k]] = self.scratch.x[iterated[k]];
+                }
+                if image == base {
+                    probed[range].fill(false);
+                }
             }
         }
-        for (k, &i) in iterated.iter().enumerate() {
+        let mut column = vec![0.0; m];
+        let mut probes = 0;
+        for &k in &columns {
             if !probed[k] {
                 continue;
             }
+            let i = iterated[k];
             let h = probe / weights[k];
             let x_i = x[i];
             x[i] = x_i + h;
             let image = self.probe_image(g, w, &x)?;
             x[i] = x_i;
-            for (r, &ir) in iterated.iter().enumerate() {
-                j0[r + m * k] = (image[ir] - base[ir]) / h;
+            for (c, &ir) in column.iter_mut().zip(&iterated) {
+                *c = (image[ir] - base[ir]) / h;
             }
+            model.set_column(k, &column);
+            probes += 1;
         }
         self.clock.time(Role::Track, || g.track.rollback(w.step0, w.t0))?;
-        self.ts.preconditioner = Preconditioner::from_jacobian(m, &j0);
+        model.set_voids(voids);
+        self.ts.preconditioner = model.preconditioner();
         if let (Some((path, key)), Some(p)) = (&self.jacobian_cache, &self.ts.preconditioner) {
-            let saved = path.parent().map_or(Ok(()), std::fs::create_dir_all).and_then(|_| p.save(path, *key));
+            let saved = path.parent().map_or(Ok(()), std::fs::create_dir_all).and_then(|_| model.save(p, path, *key));
             if let Err(e) = saved {
                 tracing::warn!(path = %path.display(), %e, "the probed track-soil Jacobian could not be kept for the next passages");
             }
         }
-        self.stats.jacobian_entries = m;
         self.stats.jacobian_seconds = started.elapsed().as_secs_f64();
+        self.stats.jacobian_probes = probes;
         match &self.ts.preconditioner {
-            Some(_) => tracing::info!(entries = m, probed = probed.iter().filter(|&&p| p).count(), seconds = self.stats.jacobian_seconds, "track-soil Jacobian probed"),
+            Some(_) => {
+                self.stats.jacobian_entries = m;
+                let what = if full { "track-soil Jacobian probed" } else { "track-soil Jacobian probed again near the voids that changed" };
+                tracing::info!(entries = m, probed = probes, voids = model.voids().len(), seconds = self.stats.jacobian_seconds, "{what}");
+            }
             None => tracing::warn!(entries = m, "the probed track-soil Jacobian leaves I - J0 singular; the interface iterates without it"),
         }
         Ok(())
@@ -942,6 +997,12 @@ mod jacobian_key_tests {
         support.as_table_mut().unwrap().insert("voids".into(), toml::Value::Array(vec![toml::Value::Integer(3), toml::Value::Integer(7)]));
         track.section = toml::to_string(&t).unwrap();
         assert_eq!(key(&voids), key(&base), "the voids do not change the key");
+        let mut moved = base.clone();
+        let soil = moved.nodes.iter_mut().find(|n| n.role == Role::Soil).unwrap();
+        let mut t: toml::Table = toml::from_str(&soil.section).unwrap();
+        t.insert("setup_cache".into(), toml::Value::String("/elsewhere/state/soil-setup".into()));
+        soil.section = toml::to_string(&t).unwrap();
+        assert_eq!(key(&moved), key(&base), "nor does the folder of the soil's setup");
         let mut dt = base.clone();
         dt.dt_r *= 0.5;
         assert_ne!(key(&dt), key(&base));

@@ -184,9 +184,11 @@ pub struct IterationSummary {
     /// Instants that started again with the fallback scheme (`fallback`).
     pub fallback_instants: usize,
     /// Track-soil with `jacobian = "probed"`: the model's iterated entries (0: none) and the
-    /// wall time of its probes, or of reading it from the study's cache, s.
+    /// wall time of its probes, or of reading it from the study's cache, s; the entries
+    /// probed in this run (all, those near the voids that changed since the kept model, or 0).
     pub jacobian_entries: usize,
     pub jacobian_seconds: f64,
+    pub jacobian_probed_entries: usize,
 }
 
 impl IterationSummary {
@@ -200,6 +202,7 @@ impl IterationSummary {
             fallback_instants: s.fallbacks,
             jacobian_entries: 0,
             jacobian_seconds: 0.0,
+            jacobian_probed_entries: 0,
         }
     }
 }

@@ -479,6 +479,8 @@ mod tests {
         assert_eq!(s.track_soil.jacobian, crate::coupling::Jacobian::Probed);
         let e = parse(&format!("{MINIMAL}[coupling.contact]\njacobian = \"probed\"\n")).unwrap_err();
         assert_eq!(e.field, "coupling.contact.jacobian", "{e}");
+        let e = parse(&format!("{MINIMAL}[coupling.track_soil]\njacobian = \"probed\"\njacobian_void_radius = -1.0\n")).unwrap_err();
+        assert_eq!(e.field, "coupling.track_soil.jacobian_void_radius", "{e}");
     }
 
     #[test]

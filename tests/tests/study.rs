@@ -98,6 +98,26 @@ fn issue4_quick_study_settles_fast_then_slower_within_the_threshold() {
         assert!(passage.join("windows.csv").is_file(), "step {k}: windows.csv missing");
         assert!(!passage.join("interface.parquet").exists() && !passage.join("records").exists(), "step {k}: heavy records written");
     }
+    // Issue 19: the probed track-soil Jacobian (quick's `jacobian = "probed"`) is probed in
+    // the first passage and kept; passage k runs on the voids jump step k - 1 left open, and
+    // probes nothing while there are none, then only the entries near the voids that changed.
+    let mut patched = 0;
+    for k in 1..=steps.len() {
+        let ts = &read_summary(&out.join(format!("passages/step-{k:03}")))["track_soil"];
+        let (entries, probed) = (ts["jacobian_entries"].as_u64().unwrap(), ts["jacobian_probed_entries"].as_u64().unwrap());
+        let voids = if k == 1 { 0 } else { steps[k - 2]["open_voids"].as_u64().unwrap() };
+        println!("passage {k}: {voids} voids, {probed} of {entries} Jacobian entries probed, {:.3} track-soil passes per soil step", ts["mean_iterations"]);
+        assert!(entries > 0, "passage {k}: the model is used");
+        if k == 1 {
+            assert_eq!(probed, entries, "the first passage probes every entry");
+        } else if steps[..k - 1].iter().all(|r| r["open_voids"] == 0) {
+            assert_eq!(probed, 0, "passage {k}: no voids yet, the kept model");
+        } else {
+            assert!(probed < entries / 2, "passage {k}: only the entries near the changed voids");
+            patched += usize::from(probed > 0);
+        }
+    }
+    assert!(patched > 0, "some passage probed the model again near its new voids");
     // Issue 19: each jump step's wall time by phase adds up to its passage's wall time.
     for r in &steps {
         let phases = r["phase_seconds"].as_object().expect("phase_seconds");

@@ -77,11 +77,19 @@ impl Fallback {
 pub enum Jacobian {
     /// The scheme iterates `H` itself.
     None,
-    /// Track-soil only: `J0 = dH/dx` with the wheel-rail forces held, probed once per run in
-    /// its first window (one pass of the track's sub-steps and one soil trial per iterated
-    /// entry); the scheme iterates `x + (I - J0)⁻¹ (H(x) - x)`.
+    /// Track-soil only: `J0 = dH/dx` with the wheel-rail forces held, probed in a run's first
+    /// window (one pass of the track's sub-steps and one soil trial per iterated entry; in a
+    /// study once, then near the voids that change, `jacobian_void_radius`); the scheme
+    /// iterates `x + (I - J0)⁻¹ (H(x) - x)`.
     Probed,
 }
+
+/// `jacobian_void_radius`'s default, m. Measured on the default study's 34th passage (100 voids
+/// under the track, 3 more than the 33rd's, the model kept from the 33rd): track-soil passes
+/// per soil step 3.113 with the model as kept, 2.981 with 1.5 m (54 entries probed again),
+/// 2.947 with 3 m (114 entries, 0.84 s), 2.949 with 6 m (204), 2.948 probing all 2,136 again
+/// (5.9 s); with the first passage's model, probed without voids, 3.921.
+pub const JACOBIAN_VOID_RADIUS: f64 = 3.0;
 
 /// What to do when an instant does not converge within `max_iterations`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -132,6 +140,11 @@ pub struct CouplingSettings {
     pub aitken_carry: bool,
     /// Track-soil only: precondition the fixed point with a probed Jacobian ([`Jacobian`]).
     pub jacobian: Jacobian,
+    /// Track-soil only, with `jacobian = "probed"` in a study: a passage whose voids under the
+    /// track differ from those the kept model was probed with probes again the model's columns
+    /// of the interface entries within this distance along the track of a void that opened or
+    /// closed, m; 0 keeps the first passage's model for all ([`preconditioner::JacobianModel`]).
+    pub jacobian_void_radius: f64,
 }
 
 impl Default for CouplingSettings {
@@ -150,6 +163,7 @@ impl Default for CouplingSettings {
             aitken_per_port: false,
             aitken_carry: true,
             jacobian: Jacobian::None,
+            jacobian_void_radius: JACOBIAN_VOID_RADIUS,
         }
     }
 }
@@ -195,6 +209,9 @@ impl CouplingSettings {
         }
         if !(self.contact_forcing >= 0.0 && self.contact_forcing < 1.0) {
             return bad("contact_forcing", "must be in [0, 1)");
+        }
+        if !(self.jacobian_void_radius >= 0.0 && self.jacobian_void_radius.is_finite()) {
+            return bad("jacobian_void_radius", "must be a finite distance >= 0, m");
         }
         Ok(())
     }

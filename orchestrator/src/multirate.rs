@@ -103,7 +103,7 @@ pub struct MarchStats {
     pub jacobian_entries: usize,
     /// The entries probed this run (all of them, those near the voids that changed, or 0 when
     /// the model was read).
-    pub jacobian_probes: usize,
+    pub jacobian_probed_entries: usize,
     pub finish_seconds: f64,
 }
 
@@ -643,7 +643,7 @@ impl Marcher {
                 }
                 (model, columns)
             }
-            None => (JacobianModel::new(m, &vec![0.0; m * m], Vec::new()), (0..m).collect()),
+            None => (JacobianModel::unprobed(m), (0..m).collect()),
         };
         let full = columns.len() == m;
         let mut x = self.scratch.x.clone();
@@ -696,7 +696,7 @@ impl Marcher {
             }
         }
         self.stats.jacobian_seconds = started.elapsed().as_secs_f64();
-        self.stats.jacobian_probes = probes;
+        self.stats.jacobian_probed_entries = probes;
         match &self.ts.preconditioner {
             Some(_) => {
                 self.stats.jacobian_entries = m;

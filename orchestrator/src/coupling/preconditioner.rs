@@ -89,6 +89,11 @@ impl JacobianModel {
         JacobianModel { n, j0: j0.iter().map(|&v| v as f32).collect(), voids }
     }
 
+    /// A model not probed yet: every column zero, no voids.
+    pub fn unprobed(n: usize) -> Self {
+        JacobianModel { n, j0: vec![0.0; n * n], voids: Vec::new() }
+    }
+
     pub fn voids(&self) -> &[Void] {
         &self.voids
     }
@@ -119,8 +124,8 @@ impl JacobianModel {
     /// taken) within `radius` of a void that is in `voids` or in the model's voids but not in
     /// both. Removing a support spring changes the track's response only within a few of its
     /// characteristic lengths (a beam on springs decays as `exp(-x / L)`, `L = (4EI/k)^¼`,
-    /// about 1.1 m for the default's baseplate on its support springs), so only those columns of `J0` change, and the
-    /// soil's response to them is probed again with them. Empty when the voids are the same.
+    /// about 1.1 m for the default's baseplate on its support springs), so only those columns
+    /// of `J0` change. Empty when the voids are the same.
     pub fn columns_near_changed_voids(&self, entry_x: &[f64], voids: &[Void], radius: f64) -> Vec<usize> {
         let changed: Vec<f64> = voids
             .iter()

@@ -8,8 +8,9 @@
 //!    settlement node receives every soil step's deviator stress and gets its state back first;
 //! 2. `Settle` to the settlement node: load cycles, the largest ΔN_k within the threshold,
 //!    plastic strain and settlement (Steps 3-4, 6);
-//! 3. `RestOn` to the track node: the track's own weight on the settled surface, unilateral
-//!    contact, Newton-Raphson: the new rail deformation and voids (Step 5);
+//! 3. `RestOn` to the track node with the settled surface per soil column, which the track samples
+//!    at its support points: the track's own weight on the settled surface, unilateral contact,
+//!    Newton-Raphson: the new rail deformation and voids (Step 5);
 //! 4. the jump step's results ([`JumpRecord`], CSV profiles) and an atomic checkpoint of the
 //!    study (`study-state.json` naming the files of the state), so `orchestrator resume DIR`
 //!    continues from the last finished jump step.
@@ -23,6 +24,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use tttz_protocol::ports::{TRACK_INTERFACE_DISPLACEMENT, WHEEL_POSITION};
+use tttz_analysis::Surface;
 use tttz_protocol::{Records, RestReport, Role, SettleReport, SettleRequest, StudyReply, StudyRequest};
 
 use crate::error::RunError;
@@ -103,47 +105,6 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
     move |e| RunError::io(path, e)
 }
 
-/// Values given per surface column (x, y), sampled anywhere on the surface: linear in y within
-/// each cross-section of columns, then linear in x; clamped beyond the outermost columns (the
-/// track beyond the soil model settles like the model's end).
-struct Surface {
-    /// Per cross-section: x, and its columns as (y, column index) sorted by y.
-    slices: Vec<(f64, Vec<(f64, usize)>)>,
-}
-
-impl Surface {
-    fn new(columns: &[[f64; 2]]) -> Self {
-        let mut slices: Vec<(f64, Vec<(f64, usize)>)> = Vec::new();
-        for (i, c) in columns.iter().enumerate() {
-            match slices.iter_mut().find(|(x, _)| (x - c[0]).abs() < 1e-6) {
-                Some((_, cols)) => cols.push((c[1], i)),
-                None => slices.push((c[0], vec![(c[1], i)])),
-            }
-        }
-        slices.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for (_, cols) in &mut slices {
-            cols.sort_by(|a, b| a.0.total_cmp(&b.0));
-        }
-        Surface { slices }
-    }
-
-    fn xs(&self) -> Vec<f64> {
-        self.slices.iter().map(|s| s.0).collect()
-    }
-
-    fn in_slice(cols: &[(f64, usize)], y: f64, v: &dyn Fn(usize) -> f64) -> f64 {
-        let ys: Vec<f64> = cols.iter().map(|c| c.0).collect();
-        let vs: Vec<f64> = cols.iter().map(|c| v(c.1)).collect();
-        tttz_analysis::interpolate(&ys, &vs, y)
-    }
-
-    fn at(&self, x: f64, y: f64, v: &dyn Fn(usize) -> f64) -> f64 {
-        let xs = self.xs();
-        let per_slice: Vec<f64> = self.slices.iter().map(|(_, cols)| Self::in_slice(cols, y, v)).collect();
-        tttz_analysis::interpolate(&xs, &per_slice, x)
-    }
-}
-
 /// The study's part in one passage.
 struct StudyHook {
     restore: Option<Vec<u8>>,
@@ -154,7 +115,6 @@ struct StudyHook {
     settled: Option<SettleReport>,
     checkpoint: Option<Vec<u8>>,
     rested: Option<RestReport>,
-    supports: Vec<[f64; 3]>,
     /// The jump steps to predict after the passage's own, at most (`[study]
     /// predicted_capped_steps`), with the cap of ΔN_k and N_T; and what they gave: settled,
     /// rested, the settlement's checkpoint and their wall time, s.
@@ -162,14 +122,11 @@ struct StudyHook {
     predicted: Vec<(SettleReport, RestReport, Vec<u8>, f64)>,
 }
 
-/// Step 5 for one jump step: the track at rest on the settled surface, its settlement taken at
-/// the support points.
-fn rest_on(track: &mut dyn Subsystem, supports: &[[f64; 3]], report: &SettleReport) -> Result<RestReport, RunError> {
-    let surface = Surface::new(&report.columns);
-    let s = |c: usize| report.settlement[c];
-    let mut at_supports: Vec<f64> = supports.iter().map(|p| surface.at(p[0], p[1], &s)).collect();
-    rigid_across(supports, &mut at_supports);
-    let StudyReply::Rested(rest) = track.study(StudyRequest::RestOn { settlement: at_supports })? else {
+/// Step 5 for one jump step: the track at rest on the settled surface (the track samples it at
+/// its support points).
+fn rest_on(track: &mut dyn Subsystem, report: &SettleReport) -> Result<RestReport, RunError> {
+    let request = StudyRequest::RestOn { columns: report.columns.clone(), settlement: report.settlement.clone() };
+    let StudyReply::Rested(rest) = track.study(request)? else {
         return Err(unexpected_reply(Role::Track, "Rested"));
     };
     Ok(rest)
@@ -192,14 +149,9 @@ impl PassageHook for StudyHook {
         if let Some(bytes) = self.restore.take() {
             settlement.restore(bytes)?;
         }
-        self.supports = graph
-            .track
-            .info()
-            .outputs
-            .iter()
-            .find(|p| p.name == TRACK_INTERFACE_DISPLACEMENT)
-            .map(|p| p.points.clone())
-            .ok_or_else(|| scenario_error("track.model", "a jump-step study needs a track node with support points"))?;
+        if !graph.track.info().outputs.iter().any(|p| p.name == TRACK_INTERFACE_DISPLACEMENT && !p.points.is_empty()) {
+            return Err(scenario_error("track.model", "a jump-step study needs a track node with support points"));
+        }
         Ok(())
     }
 
@@ -217,7 +169,7 @@ impl PassageHook for StudyHook {
             return Err(unexpected_reply(Role::Settlement, "Settled"));
         };
         self.checkpoint = Some(settlement.checkpoint()?);
-        let rest = rest_on(graph.track, &self.supports, &report)?;
+        let rest = rest_on(graph.track, &report)?;
         let mut last = (report.cycles, report.threshold_exceeded, report.total_cycles);
         self.settled = Some(report);
         self.rested = Some(rest);
@@ -233,36 +185,11 @@ impl PassageHook for StudyHook {
                 return Err(unexpected_reply(Role::Settlement, "Settled"));
             };
             let checkpoint = settlement.checkpoint()?;
-            let rest = rest_on(graph.track, &self.supports, &report)?;
+            let rest = rest_on(graph.track, &report)?;
             last = (report.cycles, report.threshold_exceeded, report.total_cycles);
             self.predicted.push((report, rest, checkpoint, started.elapsed().as_secs_f64()));
         }
         Ok(())
-    }
-}
-
-/// Keep of the settlement across the track only what the track's cross-section can follow: at
-/// each x, the least-squares fit `a + b y` over the support points across (the baseplate moves
-/// `w - y φ` across, a vertical-plane model). The rest, the dish of the settled surface under
-/// the 3.1 m baseplate (a fraction of a millimetre), is taken up by the plate's lateral bending,
-/// which that model lacks: kept, it would lift the plate off its centre or edges everywhere.
-fn rigid_across(points: &[[f64; 3]], s: &mut [f64]) {
-    let mut i = 0;
-    while i < points.len() {
-        let mut j = i;
-        while j < points.len() && (points[j][0] - points[i][0]).abs() < 1e-9 {
-            j += 1;
-        }
-        let n = (j - i) as f64;
-        let my = points[i..j].iter().map(|p| p[1]).sum::<f64>() / n;
-        let ms = s[i..j].iter().sum::<f64>() / n;
-        let syy: f64 = points[i..j].iter().map(|p| (p[1] - my).powi(2)).sum();
-        let sys: f64 = points[i..j].iter().zip(&s[i..j]).map(|(p, v)| (p[1] - my) * (v - ms)).sum();
-        let b = if syy > 0.0 { sys / syy } else { 0.0 };
-        for k in i..j {
-            s[k] = ms + b * (points[k][1] - my);
-        }
-        i = j;
     }
 }
 
@@ -427,7 +354,6 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
                 settled: None,
                 checkpoint: None,
                 rested: None,
-                supports: vec![],
                 predict: predict.filter(|_| within_tolerance(&state, scenario.study.prediction_tolerance)).map(|(cap, total)| (predictable_after(k, scenario.study.predicted_capped_steps, scenario.study.max_jump_steps), cap, total)),
                 predicted: vec![],
             };
@@ -756,30 +682,6 @@ fn write_profiles(dir: &Path, k: usize, report: &SettleReport, rest: &RestReport
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn surface_interpolates_between_columns_and_clamps_beyond() {
-        // Two cross-sections at x = 0 and 2, columns at y = -1 and 1; value = x + y.
-        let columns = [[0.0, -1.0], [0.0, 1.0], [2.0, -1.0], [2.0, 1.0]];
-        let v = [-1.0, 1.0, 1.0, 3.0];
-        let s = Surface::new(&columns);
-        let f = |c: usize| v[c];
-        assert!((s.at(1.0, 0.5, &f) - 1.5).abs() < 1e-12);
-        assert!((s.at(5.0, 0.0, &f) - 2.0).abs() < 1e-12);
-        assert!((s.at(1.0, 7.0, &f) - 2.0).abs() < 1e-12);
-    }
-
-    #[test]
-    fn settlement_across_keeps_level_and_tilt() {
-        // Three points across at two x: a dish (centre lower) plus a tilt.
-        let p = [[0.0, -1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]];
-        let mut s = [1.0, 2.0, 1.0, 0.0, 0.5, 1.0];
-        rigid_across(&p, &mut s);
-        for v in &s[..3] {
-            assert!((v - 4.0 / 3.0).abs() < 1e-12);
-        }
-        assert!((s[3] - 0.0).abs() < 1e-12 && (s[5] - 1.0).abs() < 1e-12);
-    }
 
     #[test]
     fn predictions_stop_once_their_estimated_error_passes_the_tolerance() {

@@ -233,10 +233,11 @@ pub enum StudyRequest {
     /// that run at the cap, `[study] predicted_capped_steps`). Version 8.
     Resettle,
     /// To the track node: the soil surface settles by `settlement` (m, downward positive, one
-    /// value per support point of its `track_interface_displacement` port); find the track's
-    /// static equilibrium under its own weight on the settled surface with unilateral contact
-    /// (Step 5).
-    RestOn { settlement: Vec<f64> },
+    /// value per surface column at `columns`, (x, y) in m: the settlement node's
+    /// [`SettleReport`]'s); the track samples it at its support points and finds its static
+    /// equilibrium under its own weight on the settled surface with unilateral contact (Step 5).
+    /// Version 9 (before: one value per support point, sampled by the orchestrator).
+    RestOn { columns: Vec<[f64; 2]>, settlement: Vec<f64> },
 }
 
 impl StudyRequest {

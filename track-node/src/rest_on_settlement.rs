@@ -13,7 +13,12 @@
 //! repeat until the set no longer changes (finite for this monotone problem; Hintermüller, Ito
 //! and Kunisch 2002). The rails' deflection relative to the same track on the unsettled surface
 //! is the additional irregularity; the points out of contact are the voids.
+//!
+//! The settlement node reports the settled surface per soil surface column; the track samples it
+//! at its support points ([`tttz_analysis::Surface`]) and keeps across the track only what its
+//! cross-section can follow ([`rigid_across`]).
 
+use tttz_analysis::Surface;
 use tttz_node::SolverError;
 use tttz_numerics::sparse::{Cholesky, Csc, Triplets};
 use tttz_protocol::RestReport;
@@ -33,6 +38,8 @@ pub struct RestingTrack {
     /// Contact stiffness of each support point, N/m (k_s A_i; 0 for a void).
     stiffness: Vec<f64>,
     weights: Vec<Vec<(usize, f64)>>,
+    /// Each support point's (x, y), m, in the order of `weights`.
+    points: Vec<[f64; 2]>,
     rail_dofs: [Vec<usize>; 2],
     rail_x: Vec<f64>,
     /// The factor's ordering, the time stepping's (`TrackMesh::along_track_order`).
@@ -66,6 +73,7 @@ impl RestingTrack {
             gravity_load,
             stiffness: supports.iter().map(|p| stiffness_per_area * p.area).collect(),
             weights: supports.iter().map(|p| p.weights.clone()).collect(),
+            points: supports.iter().map(|p| [p.x, p.y]).collect(),
             rail_dofs: [0, 1].map(|r| (0..mesh.rails[r].xs.len()).map(|i| mesh.rails[r].dof(i, 0)).collect()),
             rail_x: rail.xs.clone(),
             order: mesh.along_track_order(),
@@ -122,13 +130,52 @@ impl RestingTrack {
         Err(SolverError::Rest { reason: format!("the track-soil contact did not settle in {MAX_ITERATIONS} Newton iterations") })
     }
 
+    /// [`RestingTrack::rest_on`] the surface settled by `settlement` (m, downward) at the soil
+    /// surface columns `columns` (x, y; m), sampled at the support points and made
+    /// [`rigid_across`].
+    pub fn rest_on_surface(&self, columns: &[[f64; 2]], settlement: &[f64]) -> Result<RestReport, SolverError> {
+        if columns.len() != settlement.len() || columns.is_empty() {
+            return Err(SolverError::Upstream { port: "rest-on settlement".into(), reason: format!("{} values for {} surface columns", settlement.len(), columns.len()) });
+        }
+        let surface = Surface::new(columns);
+        let mut at_supports: Vec<f64> = self.points.iter().map(|p| surface.at(p[0], p[1], &|c| settlement[c])).collect();
+        rigid_across(&self.points, &mut at_supports);
+        self.rest_on(&at_supports)
+    }
+
     /// The rails' deflection on the settled surface minus that on the unsettled one, and the
-    /// voids.
+    /// voids, from the settlement at each support point (m, downward).
     pub fn rest_on(&self, settlement: &[f64]) -> Result<RestReport, SolverError> {
         let (flat, _, _) = self.equilibrium(&vec![0.0; settlement.len()])?;
         let (u, gaps, newton_iterations) = self.equilibrium(settlement)?;
         let rails = [0, 1].map(|r| self.rail_dofs[r].iter().map(|&d| u[d] - flat[d]).collect());
         Ok(RestReport { rail_x: self.rail_x.clone(), rails, gaps, newton_iterations })
+    }
+}
+
+/// Keep of the settlement across the track only what the track's cross-section can follow: at
+/// each x, the least-squares fit `a + b y` over the support points across (the baseplate moves
+/// `w - y φ` across, a vertical-plane model). The rest, the dish of the settled surface under
+/// the 3.1 m baseplate (a fraction of a millimetre), is taken up by the plate's lateral bending,
+/// which that model lacks: kept, it would lift the plate off its centre or edges everywhere.
+/// `points` (x, y) come in cross-sections of equal x, one after the other.
+pub fn rigid_across(points: &[[f64; 2]], s: &mut [f64]) {
+    let mut i = 0;
+    while i < points.len() {
+        let mut j = i;
+        while j < points.len() && (points[j][0] - points[i][0]).abs() < 1e-9 {
+            j += 1;
+        }
+        let n = (j - i) as f64;
+        let my = points[i..j].iter().map(|p| p[1]).sum::<f64>() / n;
+        let ms = s[i..j].iter().sum::<f64>() / n;
+        let syy: f64 = points[i..j].iter().map(|p| (p[1] - my).powi(2)).sum();
+        let sys: f64 = points[i..j].iter().zip(&s[i..j]).map(|(p, v)| (p[1] - my) * (v - ms)).sum();
+        let b = if syy > 0.0 { sys / syy } else { 0.0 };
+        for k in i..j {
+            s[k] = ms + b * (points[k][1] - my);
+        }
+        i = j;
     }
 }
 
@@ -201,5 +248,48 @@ mod tests {
         assert!(r.newton_iterations > 1);
         // Where the track lifts off, the gap plus the baseplate's own deflection is the pit.
         assert!(voids.iter().all(|&i| r.gaps[i] <= depth + 1e-12));
+    }
+
+    /// The settled surface given per soil column is sampled at the support points and kept
+    /// rigid across: a surface that tilts across and varies along the track (piecewise linearly
+    /// between the columns, which the sampling reproduces exactly) gives the same rest as its
+    /// values at the support points, and a dish across (the centre lower than the edges)
+    /// lowers the track by its mean across without a void.
+    #[test]
+    fn a_surface_given_per_column_is_sampled_at_the_support_points() {
+        let t = track("x_start = 0.0\nlength = 40.0\n");
+        let info = t.info();
+        let points = info.outputs.iter().find(|p| p.name == TRACK_INTERFACE_DISPLACEMENT).unwrap().points.clone();
+        // Columns every 0.5 m along, at y = -4.3 .. 4.3 m across (wider than the track).
+        let mut columns = Vec::new();
+        for i in 0..=80 {
+            for j in 0..=4 {
+                columns.push([i as f64 * 0.5, -4.3 + 2.15 * j as f64]);
+            }
+        }
+        let tilted = |x: f64, y: f64| 1e-3 + 5e-5 * (x - 20.0).abs() + 1e-4 * y;
+        let s: Vec<f64> = columns.iter().map(|c| tilted(c[0], c[1])).collect();
+        let from_surface = t.resting().rest_on_surface(&columns, &s).unwrap();
+        let at_points: Vec<f64> = points.iter().map(|p| tilted(p[0], p[1])).collect();
+        let direct = t.resting().rest_on(&at_points).unwrap();
+        let worst = from_surface.rails.iter().flatten().zip(direct.rails.iter().flatten()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-12, "rails differ by {worst} m");
+
+        let dish: Vec<f64> = columns.iter().map(|c| 1e-3 + 1e-4 * (1.0 - (c[1] / 4.3).powi(2))).collect();
+        let r = t.resting().rest_on_surface(&columns, &dish).unwrap();
+        assert!(r.gaps.iter().all(|&g| g == 0.0), "a dish across opens no void");
+        assert!(t.resting().rest_on_surface(&columns, &dish[1..]).is_err(), "one value per column");
+    }
+
+    #[test]
+    fn settlement_across_keeps_level_and_tilt() {
+        // Three points across at two x: a dish (centre lower) plus a tilt.
+        let p = [[0.0, -1.0], [0.0, 0.0], [0.0, 1.0], [1.0, -1.0], [1.0, 0.0], [1.0, 1.0]];
+        let mut s = [1.0, 2.0, 1.0, 0.0, 0.5, 1.0];
+        super::rigid_across(&p, &mut s);
+        for v in &s[..3] {
+            assert!((v - 4.0 / 3.0).abs() < 1e-12);
+        }
+        assert!((s[3] - 0.0).abs() < 1e-12 && (s[5] - 1.0).abs() < 1e-12);
     }
 }

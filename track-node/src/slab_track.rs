@@ -409,7 +409,7 @@ impl Solver for SlabTrack {
     }
     fn study(&mut self, request: StudyRequest) -> Result<StudyReply, SolverError> {
         match request {
-            StudyRequest::RestOn { settlement } => self.resting.rest_on(&settlement).map(StudyReply::Rested),
+            StudyRequest::RestOn { columns, settlement } => self.resting.rest_on_surface(&columns, &settlement).map(StudyReply::Rested),
             other @ (StudyRequest::Settle(_) | StudyRequest::Resettle) => Err(SolverError::NoStudyStep { model: self.model.clone(), step: other.name() }),
         }
     }

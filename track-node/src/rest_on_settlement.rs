@@ -275,9 +275,18 @@ mod tests {
         let worst = from_surface.rails.iter().flatten().zip(direct.rails.iter().flatten()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         assert!(worst < 1e-12, "rails differ by {worst} m");
 
-        let dish: Vec<f64> = columns.iter().map(|c| 1e-3 + 1e-4 * (1.0 - (c[1] / 4.3).powi(2))).collect();
+        // The dish is linear between the columns across (its kink at y = 0 is a column), so the
+        // sampling is exact; the same at every x, so the track drops rigidly by its mean over
+        // a cross-section's support points (their tilt, symmetric across, is zero).
+        let dish_at = |y: f64| 1e-3 + 1e-4 * (1.0 - y.abs() / 4.3);
+        let dish: Vec<f64> = columns.iter().map(|c| dish_at(c[1])).collect();
+        let section: Vec<f64> = points.iter().filter(|p| (p[0] - points[0][0]).abs() < 1e-9).map(|p| dish_at(p[1])).collect();
+        let mean = section.iter().sum::<f64>() / section.len() as f64;
+        assert!(section.len() > 1 && section.iter().any(|&v| (v - mean).abs() > 1e-6), "a real dish under the track");
         let r = t.resting().rest_on_surface(&columns, &dish).unwrap();
         assert!(r.gaps.iter().all(|&g| g == 0.0), "a dish across opens no void");
+        let worst = r.rails.iter().flatten().map(|w| (w - mean).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-9, "rails deviate {worst} m from the dish's mean drop {mean} m");
         assert!(t.resting().rest_on_surface(&columns, &dish[1..]).is_err(), "one value per column");
     }
 

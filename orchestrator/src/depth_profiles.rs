@@ -1,13 +1,14 @@
 //! The paper's Fig. 26: dynamic deviator stress and plastic strain along the depth under the
 //! track centre at chosen x (the paper's lines at x = 5.5, 13, 18 and 28 m), after the first
-//! and the last jump step, from the settlement node's per-element files and the soil mesh.
+//! and the last jump step, from the settlement node's per-element files and the soil node's mesh.
 
 use std::path::{Path, PathBuf};
 
-use soil_node::continuum::mesh::Mesh;
+use tttz_protocol::Cells;
 use tttz_report::{LinePlot, Series};
 
 use crate::error::RunError;
+use crate::soil_mesh::{centre_depth, column_under};
 
 /// The paper's four depth lines (Fig. 26), m.
 pub const PAPER_X: [f64; 4] = [5.5, 13.0, 18.0, 28.0];
@@ -19,41 +20,24 @@ pub struct DepthRow {
     pub element: usize,
     /// Depth of the element's centre below the embankment top, m.
     pub depth: f64,
-    pub layer: &'static str,
+    pub layer: String,
     pub deviator_stress: f64,
     pub peak_deviator_stress: f64,
     pub plastic_strain: f64,
 }
 
-/// The elements under the track centre (y = 0) at `x`, top down.
-pub fn column_under(mesh: &Mesh, x: f64) -> Vec<usize> {
-    let range = |e: usize, k: usize| {
-        let v = mesh.elements[e].iter().map(|&n| mesh.nodes[n][k]);
-        (v.clone().fold(f64::MAX, f64::min), v.fold(f64::MIN, f64::max))
-    };
-    let mut column: Vec<usize> = (0..mesh.elements.len())
-        .filter(|&e| {
-            let ((x0, x1), (y0, y1)) = (range(e, 0), range(e, 1));
-            x >= x0 && x < x1 && 0.0 >= y0 && 0.0 < y1
-        })
-        .collect();
-    let depth = |e: usize| mesh.elements[e].iter().map(|&n| mesh.nodes[n][2]).sum::<f64>() / 8.0;
-    column.sort_by(|&a, &b| depth(a).total_cmp(&depth(b)));
-    column
-}
-
 /// The depth lines at `xs` of the steps `steps`, from `settlement/step-KKK-elements.csv`
 /// (element, plastic strain, deviator stress, peak deviator stress).
-pub fn rows(mesh: &Mesh, elements: &dyn Fn(usize) -> Result<Vec<Vec<f64>>, RunError>, steps: &[usize], xs: &[f64]) -> Result<Vec<DepthRow>, RunError> {
-    let top = mesh.nodes.iter().map(|p| p[2]).fold(f64::MAX, f64::min);
+pub fn rows(cells: &Cells, elements: &dyn Fn(usize) -> Result<Vec<Vec<f64>>, RunError>, steps: &[usize], xs: &[f64]) -> Result<Vec<DepthRow>, RunError> {
+    let top = cells.nodes.iter().map(|p| p[2]).fold(f64::MAX, f64::min);
     let mut out = Vec::new();
     for &k in steps {
         let el = elements(k)?;
         for &x in xs {
-            for e in column_under(mesh, x) {
+            for e in column_under(cells, x) {
                 let Some(r) = el.get(e) else { continue };
-                let depth = mesh.elements[e].iter().map(|&n| mesh.nodes[n][2]).sum::<f64>() / 8.0 - top;
-                out.push(DepthRow { step: k, x, element: e, depth, layer: mesh.zones[e].as_str(), deviator_stress: r[2], peak_deviator_stress: r.get(3).copied().unwrap_or(f64::NAN), plastic_strain: r[1] });
+                let depth = centre_depth(cells, e) - top;
+                out.push(DepthRow { step: k, x, element: e, depth, layer: cells.layers[cells.layer[e] as usize].clone(), deviator_stress: r[2], peak_deviator_stress: r.get(3).copied().unwrap_or(f64::NAN), plastic_strain: r[1] });
             }
         }
     }

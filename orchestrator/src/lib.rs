@@ -18,6 +18,7 @@ pub mod report;
 pub mod results;
 pub mod run;
 pub mod scenario;
+pub mod soil_mesh;
 pub mod study;
 pub mod sweep;
 pub mod subsystem;

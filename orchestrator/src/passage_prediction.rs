@@ -90,7 +90,7 @@ mod tests {
     /// Time hardening: the estimate of one cell is h a ((σ1/σs)^m - (σ0/σs)^m) ((N+dN)^b - N^b).
     #[test]
     fn the_error_is_the_increment_on_the_next_stresses_less_the_held() {
-        let cells = Cells { heights: vec![2.0], layer: vec![0], layers: vec!["body".into()], column: vec![0], columns: vec![[0.0, 0.0]], mixed: vec![] };
+        let cells = Cells { heights: vec![2.0], layer: vec![0], layers: vec!["body".into()], column: vec![0], columns: vec![[0.0, 0.0]], ..Default::default() };
         let m = LiSelig { a_percent: 0.85, b: 0.14, m: 1.16, static_strength: 200e3 };
         let steps = [PredictedStep { cycles_before: 1_000, cycles: 500 }, PredictedStep { cycles_before: 1_500, cycles: 500 }];
         let e = settlement_error(&cells, &[m], Hardening::Time, &[0.0], &[10e3], &[11e3], &steps);

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 use tttz_analysis::localisation::{localise, BandResult};
-use tttz_protocol::Role;
+use tttz_protocol::Cells;
 use tttz_report::{HeatMap, LinePlot, Series, Table, UnstructuredGrid};
 
 use crate::error::RunError;
@@ -88,16 +88,14 @@ fn settlement_lines(columns: &[Vec<f64>], half_width: f64, dx: f64) -> Option<(f
     Some((x0, dx, lines))
 }
 
-/// The soil mesh of the scenario's continuum soil, in VTK's frame (z up) and node order.
-fn soil_grid(scenario: &Scenario) -> Option<(soil_node::continuum::mesh::Mesh, UnstructuredGrid)> {
-    let soil = scenario.node(Role::Soil).filter(|n| n.model == "continuum")?;
-    let section: soil_node::continuum::ContinuumSection = toml::from_str(&soil.section).ok()?;
-    let mesh = soil_node::continuum::mesh::Mesh::new(&section.geometry);
-    let points: Vec<[f64; 3]> = mesh.nodes.iter().map(|p| [p[0], p[1], -p[2]]).collect();
-    let hexahedra = mesh
-        .elements
+/// The soil node's mesh in VTK's frame (z up) and node order.
+fn soil_grid(cells: &Cells) -> UnstructuredGrid {
+    let points: Vec<[f64; 3]> = cells.nodes.iter().map(|p| [p[0], p[1], -p[2]]).collect();
+    let hexahedra = cells
+        .hexahedra
         .iter()
-        .map(|e| {
+        .map(|h| {
+            let e = h.map(|n| n as usize);
             // Ours: top face 0-3, bottom face 4-7 (z down). VTK: bottom face first, counter-
             // clockwise seen from above, with a positive volume; mirror the order if needed.
             let a = [e[4], e[5], e[6], e[7], e[0], e[1], e[2], e[3]];
@@ -108,31 +106,42 @@ fn soil_grid(scenario: &Scenario) -> Option<(soil_node::continuum::mesh::Mesh, U
             if det > 0.0 { a } else { [e[4], e[7], e[6], e[5], e[0], e[3], e[2], e[1]] }
         })
         .collect();
-    Some((mesh, UnstructuredGrid { points, hexahedra, point_vectors: vec![], point_scalars: vec![], cell_scalars: vec![] }))
+    UnstructuredGrid { points, hexahedra, point_vectors: vec![], point_scalars: vec![], cell_scalars: vec![] }
+}
+
+/// Half the width of the embankment top, m: the largest |y| of the columns whose cells reach
+/// the mesh's top (the settlement lines' lateral positions; the ground beside the embankment
+/// lies lower).
+fn top_half_width(cells: &Cells) -> f64 {
+    let top = cells.nodes.iter().map(|p| p[2]).fold(f64::MAX, f64::min);
+    (0..cells.hexahedra.len())
+        .filter(|&e| crate::soil_mesh::corners(cells, e).iter().any(|p| (p[2] - top).abs() < 1e-9))
+        .map(|e| cells.columns[cells.column[e] as usize][1].abs())
+        .fold(0.0, f64::max)
 }
 
 /// Plastic settlement of every node: strain x height summed from the bottom of its column up
 /// (nodes shared by columns take the mean).
-fn nodal_settlement(mesh: &soil_node::continuum::mesh::Mesh, strain: &[f64]) -> Vec<f64> {
+fn nodal_settlement(cells: &Cells, strain: &[f64]) -> Vec<f64> {
     let mut columns: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
-    for (e, &c) in mesh.column.iter().enumerate() {
+    for (e, &c) in cells.column.iter().enumerate() {
         columns.entry(c).or_default().push(e);
     }
-    let depth = |e: usize| mesh.elements[e].iter().map(|&n| mesh.nodes[n][2]).sum::<f64>();
-    let (mut sum, mut count) = (vec![0.0; mesh.nodes.len()], vec![0usize; mesh.nodes.len()]);
+    let depth = |e: usize| crate::soil_mesh::centre_depth(cells, e);
+    let (mut sum, mut count) = (vec![0.0; cells.nodes.len()], vec![0usize; cells.nodes.len()]);
     for els in columns.values_mut() {
         els.sort_by(|a, b| depth(*b).total_cmp(&depth(*a)));
         let mut below = 0.0;
         if let Some(&deepest) = els.first() {
-            for &n in &mesh.elements[deepest][4..8] {
-                count[n] += 1;
+            for &n in &cells.hexahedra[deepest][4..8] {
+                count[n as usize] += 1;
             }
         }
         for &e in els.iter() {
-            below += strain[e] * mesh.element_height(e);
-            for &n in &mesh.elements[e][0..4] {
-                sum[n] += below;
-                count[n] += 1;
+            below += strain[e] * cells.heights[e];
+            for &n in &cells.hexahedra[e][0..4] {
+                sum[n as usize] += below;
+                count[n as usize] += 1;
             }
         }
     }
@@ -142,6 +151,17 @@ fn nodal_settlement(mesh: &soil_node::continuum::mesh::Mesh, strain: &[f64]) -> 
 /// Write the report of the study in `dir`; returns the files written.
 pub fn report(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
     let scenario = Scenario::from_file(&dir.join("scenario.toml"))?;
+    // The soil node's mesh (from its `Check`) for the settlement lines' width, the depth lines
+    // and ParaView; without one (a soil that sends none, or a node that cannot be checked
+    // here) the rest of the report is written.
+    let mesh = match crate::soil_mesh::cells_of(&scenario) {
+        Ok(cells) if crate::soil_mesh::has_mesh(&cells) => Some(cells),
+        Ok(_) => None,
+        Err(e) => {
+            tracing::warn!(error = %e, "no soil mesh from the soil node: no depth lines or ParaView files");
+            None
+        }
+    };
     let summary_path = dir.join("summary.json");
     let text = std::fs::read_to_string(&summary_path).map_err(io(&summary_path))?;
     let mut summary: serde_json::Value = serde_json::from_str(&text).map_err(|e| RunError::malformed(&summary_path, format!("not a study summary: {e}")))?;
@@ -264,10 +284,7 @@ pub fn report(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
 
     // Localisation (section 5.2.2) on every jump step's settlement lines.
     let settings = &scenario.study.localisation;
-    let half_width = scenario
-        .node(Role::Soil)
-        .and_then(|n| toml::from_str::<soil_node::continuum::ContinuumSection>(&n.section).ok())
-        .map_or(4.3, |s| s.geometry.top_half_width);
+    let half_width = mesh.as_ref().map_or(f64::INFINITY, top_half_width);
     let loc_dir = dir.join("localisation");
     std::fs::create_dir_all(&loc_dir).map_err(io(&loc_dir))?;
     let mut localisation = Vec::new();
@@ -319,14 +336,15 @@ pub fn report(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
     crate::results::write_atomic(&summary_path, serde_json::to_string_pretty(&summary).expect("serialises").as_bytes())?;
 
     // ParaView: the soil mesh per jump step; the depth lines of Fig. 26.
-    if let Some((mesh, base)) = soil_grid(&scenario) {
+    if let Some(mesh) = &mesh {
+        let base = soil_grid(mesh);
         let elements = |k: usize| read_csv(&dir.join("settlement").join(format!("step-{k:03}-elements.csv"))).map(|(_, rows)| rows);
         let mut picked = vec![1, steps.len()];
         picked.dedup();
         let mut xs = crate::depth_profiles::PAPER_X.to_vec();
         xs.extend([scenario.study.point_a, scenario.study.point_b]);
         if !steps.is_empty() {
-            let rows = crate::depth_profiles::rows(&mesh, &elements, &picked, &xs)?;
+            let rows = crate::depth_profiles::rows(mesh, &elements, &picked, &xs)?;
             let (f, i) = crate::depth_profiles::write(&out, &rows, &crate::depth_profiles::PAPER_X)?;
             files.extend(f);
             images.extend(i);
@@ -336,13 +354,13 @@ pub fn report(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
         let mut entries = Vec::new();
         for k in 1..=steps.len() {
             let (_, el) = read_csv(&dir.join("settlement").join(format!("step-{k:03}-elements.csv")))?;
-            if el.len() != mesh.elements.len() {
-                tracing::warn!(step = k, elements = el.len(), mesh = mesh.elements.len(), "the elements file does not fit the scenario's mesh; no VTK");
+            if el.len() != mesh.hexahedra.len() {
+                tracing::warn!(step = k, elements = el.len(), mesh = mesh.hexahedra.len(), "the elements file does not fit the soil node's mesh; no VTK");
                 break;
             }
             let (_, cols) = read_csv(&dir.join("settlement").join(format!("step-{k:03}-columns.csv")))?;
             let strain: Vec<f64> = el.iter().map(|r| r[1]).collect();
-            let nodal = nodal_settlement(&mesh, &strain);
+            let nodal = nodal_settlement(mesh, &strain);
             let mut grid = base.clone();
             grid.point_vectors = vec![("plastic_displacement_m".into(), nodal.iter().map(|u| [0.0, 0.0, -u]).collect())];
             grid.point_scalars = vec![("settlement_m".into(), nodal)];
@@ -350,7 +368,7 @@ pub fn report(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
                 ("column_settlement_m".into(), mesh.column.iter().map(|&c| cols.get(c as usize).map_or(0.0, |r| r[2])).collect()),
                 ("plastic_strain".into(), strain),
                 ("deviator_stress_cycle_pa".into(), el.iter().map(|r| r[2]).collect()),
-                ("layer".into(), mesh.zones.iter().map(|z| soil_node::continuum::mesh::Zone::ALL.iter().position(|a| a == z).unwrap_or(0) as f64).collect()),
+                ("layer".into(), mesh.layer.iter().map(|&l| l as f64).collect()),
             ];
             // Studies written before the peak stress was kept have three columns.
             if el.iter().all(|r| r.len() > 3) {

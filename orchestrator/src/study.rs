@@ -370,7 +370,7 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
             // The simulated step estimates the error of the steps predicted before it.
             if let Some(pending) = state.prediction.take() {
                 if cells.is_none() {
-                    cells = Some(crate::calibrate::replay::cells_of(scenario)?);
+                    cells = Some(crate::soil_mesh::cells_of(scenario)?);
                 }
                 let cells = cells.as_ref().expect("just set");
                 let models = crate::calibrate::replay::models_of(scenario, cells)?;

@@ -35,4 +35,4 @@ pub use services::RunId;
 /// Version of the wire protocol. A node whose hello carries another version is refused.
 ///
 /// Bump it whenever a header layout, a control message or the message order changes.
-pub const PROTOCOL_VERSION: u32 = 9;
+pub const PROTOCOL_VERSION: u32 = 10;

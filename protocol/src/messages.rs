@@ -330,6 +330,14 @@ pub struct Cells {
     /// when the soil takes each cell's material at its centroid. Version 8.
     #[serde(default)]
     pub mixed: Vec<MixedCell>,
+    /// The cells' corner nodes (x, y, z; m, z downward) and each cell's eight corners, indices
+    /// into `nodes`: the top face (0-3) and the bottom face (4-7, corner i + 4 under corner i),
+    /// for the results' mesh (ParaView files, depth lines). Both empty when
+    /// the soil has no such mesh. Version 10.
+    #[serde(default)]
+    pub nodes: Vec<[f64; 3]>,
+    #[serde(default)]
+    pub hexahedra: Vec<[u32; 8]>,
 }
 
 /// A cell that several layers share: `layers[i]` (indices into `Cells.layers`) holds the

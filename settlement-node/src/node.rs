@@ -427,6 +427,7 @@ mod tests {
             column: vec![0, 0, 0],
             columns: vec![[0.0, 0.0]],
             mixed: vec![MixedCell { cell: 1, layers: vec![2, 3], fractions: vec![0.625, 0.375] }],
+            ..Default::default()
         };
         let mut port = PortSpec::new(SOIL_DEVIATOR_STRESS, 3);
         port.points = vec![[0.0, 0.0, 0.25], [0.0, 0.0, 1.5], [0.0, 0.0, 3.25]];

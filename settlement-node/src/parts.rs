@@ -134,6 +134,7 @@ mod tests {
             column: vec![0, 0],
             columns: vec![[0.0, 0.0]],
             mixed: vec![MixedCell { cell: 1, layers: vec![0, 1], fractions: vec![0.25, 0.75] }],
+            ..Default::default()
         }
     }
 

@@ -118,7 +118,7 @@ pub fn check(c: &Calibration) -> Result<tttz_protocol::Cells, RunError> {
     if !base.is_study() {
         return Err(ScenarioError { field: "base".into(), reason: "the base is not a jump-step study (it has no [settlement] node)".into() }.into());
     }
-    let cells = replay::cells_of(&base).map_err(|e| RunError::Calibration { what: "start".into(), source: Box::new(e) })?;
+    let cells = crate::soil_mesh::cells_of(&base).map_err(|e| RunError::Calibration { what: "start".into(), source: Box::new(e) })?;
     for (i, p) in c.parameters.iter().enumerate() {
         for bound in [p.lower, p.upper] {
             let mut v = start.clone();

@@ -19,7 +19,6 @@ use settlement_node::layerwise::Columns;
 use settlement_node::li_selig::LiSelig;
 use settlement_node::node::SettlementSection;
 use settlement_node::parts::Parts;
-use tttz_protocol::ports::SOIL_DEVIATOR_STRESS;
 use tttz_protocol::{Cells, Role};
 
 use super::outcome::Outcome;
@@ -116,22 +115,9 @@ pub(crate) fn models_of(scenario: &Scenario, cells: &Cells) -> Result<Models, Ru
     Ok(Models { section, per_element, parts, per_part })
 }
 
-/// The cells the soil node of `scenario` describes on `soil_deviator_stress` (its `Check`).
-pub fn cells_of(scenario: &Scenario) -> Result<Cells, RunError> {
-    let checked = crate::check::check_scenario(scenario)?;
-    checked
-        .nodes
-        .iter()
-        .filter(|n| n.role == Role::Soil)
-        .flat_map(|n| n.report.outputs.iter())
-        .find(|p| p.name == SOIL_DEVIATOR_STRESS)
-        .and_then(|p| p.cells.clone())
-        .ok_or_else(|| ScenarioError { field: "soil.model".into(), reason: "the calibration needs a soil node that describes its elements (the continuum soil)".into() }.into())
-}
-
 impl StoredStudy {
     /// Read the study in `dir` (its scenario, `summary.json` and every
-    /// `settlement/step-KKK-elements.csv`); `cells` as [`cells_of`] its scenario gives them.
+    /// `settlement/step-KKK-elements.csv`); `cells` as [`crate::soil_mesh::cells_of`] its scenario gives them.
     pub fn read(dir: &Path, cells: Cells) -> Result<Self, RunError> {
         let scenario = Scenario::from_file(&dir.join("scenario.toml"))?;
         let outcome = Outcome::read(dir)?;

@@ -21,13 +21,11 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde_json::Value;
-use soil_node::continuum::mesh::Mesh;
 
 use super::{outcome, point_dir, read_state, Point};
 use crate::error::RunError;
 use crate::report::read_csv;
 use crate::scenario::Scenario;
-use tttz_protocol::Role;
 
 /// The axis that marks a mesh sweep.
 pub const MESH_AXIS: &str = "soil.geometry.element_x";
@@ -86,12 +84,6 @@ pub(crate) fn interpolate_log(points: &[(f64, f64)], x: f64) -> Option<f64> {
     Some(if y0 > 0.0 && y1 > 0.0 { (y0.ln() + t * (y1.ln() - y0.ln())).exp() } else { y0 + t * (y1 - y0) })
 }
 
-/// Celik et al.'s representative cell size `h = (V / N_elements)^(1/3)`, m.
-pub fn representative_size(mesh: &Mesh) -> f64 {
-    let volume: f64 = (0..mesh.elements.len()).map(|e| tttz_numerics::hex8::volume(&mesh.element_coordinates(e))).sum();
-    (volume / mesh.elements.len() as f64).cbrt()
-}
-
 /// One finished mesh of the sweep.
 struct MeshResult {
     point: usize,
@@ -118,15 +110,20 @@ fn mesh_result(dir: &Path, point: &Point) -> Result<Option<MeshResult>, RunError
     let text = std::fs::read_to_string(&summary_path).map_err(|e| RunError::io(&summary_path, e))?;
     let summary: Value = serde_json::from_str(&text).map_err(|e| RunError::malformed(&summary_path, e.to_string()))?;
     let scenario = Scenario::from_file(&pdir.join("scenario.toml"))?;
-    let Some(section) = scenario.node(Role::Soil).filter(|n| n.model == "continuum").and_then(|n| toml::from_str::<soil_node::continuum::ContinuumSection>(&n.section).ok()) else {
-        return Ok(None);
+    // The point's mesh as its soil node describes it (its `Check`).
+    let mesh = match crate::soil_mesh::cells_of(&scenario) {
+        Ok(cells) if crate::soil_mesh::has_mesh(&cells) => cells,
+        Ok(_) => return Ok(None),
+        Err(e) => {
+            tracing::warn!(point = point.index, error = %e, "no soil mesh from the point's soil node: left out of the convergence table");
+            return Ok(None);
+        }
     };
-    let mesh = Mesh::new(&section.geometry);
-    let h = representative_size(&mesh);
+    let h = crate::soil_mesh::representative_size(&mesh);
     let jump = summary["jump_steps"].as_array().cloned().unwrap_or_default();
     let num = |v: &Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
     let steps = jump.iter().map(|j| (num(j, "total_cycles"), num(j, "settlement_a_mm"), num(j, "settlement_b_mm"), num(j, "bending_angle_permille"))).collect();
-    let (under_a, under_b) = (crate::depth_profiles::column_under(&mesh, scenario.study.point_a), crate::depth_profiles::column_under(&mesh, scenario.study.point_b));
+    let (under_a, under_b) = (crate::soil_mesh::column_under(&mesh, scenario.study.point_a), crate::soil_mesh::column_under(&mesh, scenario.study.point_b));
     let mut stresses = Vec::new();
     for k in 1..=jump.len() {
         let (_, rows) = read_csv(&pdir.join("settlement").join(format!("step-{k:03}-elements.csv")))?;
@@ -134,7 +131,7 @@ fn mesh_result(dir: &Path, point: &Point) -> Result<Option<MeshResult>, RunError
         for (at, column) in [("A", &under_a), ("B", &under_b)] {
             for &e in column.iter() {
                 let Some(peak) = rows.get(e).and_then(|r| r.get(3)) else { continue };
-                let v = by_layer.entry(format!("{} under {at}", mesh.zones[e].as_str())).or_insert(0.0_f64);
+                let v = by_layer.entry(format!("{} under {at}", mesh.layers[mesh.layer[e] as usize])).or_insert(0.0_f64);
                 *v = v.max(peak / 1e3);
             }
         }
@@ -160,7 +157,7 @@ fn mesh_result(dir: &Path, point: &Point) -> Result<Option<MeshResult>, RunError
                 .collect()
         })
         .unwrap_or_default();
-    Ok(Some(MeshResult { point: point.index, element_x: section.geometry.element_x, h, dofs: 3 * mesh.nodes.len(), wall_seconds: done.wall_seconds, steps, stresses, peaks }))
+    Ok(Some(MeshResult { point: point.index, element_x: point.values.iter().find(|(k, _)| k == MESH_AXIS).and_then(|(_, v)| v.as_float().or_else(|| v.as_integer().map(|i| i as f64))).unwrap_or(f64::NAN), h, dofs: 3 * mesh.nodes.len(), wall_seconds: done.wall_seconds, steps, stresses, peaks }))
 }
 
 /// One row of the table: a quantity after a step, its value on each mesh (finest first).
@@ -325,7 +322,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("tttz-convergence-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let sweep = Sweep::parse(
-            "base = \"quick\"\n[[axis]]\nkey = \"soil.geometry.element_x\"\nvalues = [2.0, 1.0, 0.5, 0.25]\ngroup = \"mesh\"\n[[axis]]\nkey = \"soil.geometry.elements_across\"\nvalues = [4, 8, 16, 32]\ngroup = \"mesh\"\n[[axis]]\nkey = \"soil.geometry.layer_elements\"\nvalues = [[1, 1, 1], [2, 2, 2], [4, 4, 4], [8, 8, 8]]\ngroup = \"mesh\"\n[[axis]]\nkey = \"soil.geometry.ground_elements\"\nvalues = [2, 4, 8, 16]\ngroup = \"mesh\"\n",
+            "base = \"quick\"\n[set]\n\"run.transport\" = \"in-process\"\n[[axis]]\nkey = \"soil.geometry.element_x\"\nvalues = [2.0, 1.0, 0.5, 0.25]\ngroup = \"mesh\"\n[[axis]]\nkey = \"soil.geometry.elements_across\"\nvalues = [4, 8, 16, 32]\ngroup = \"mesh\"\n[[axis]]\nkey = \"soil.geometry.layer_elements\"\nvalues = [[1, 1, 1], [2, 2, 2], [4, 4, 4], [8, 8, 8]]\ngroup = \"mesh\"\n[[axis]]\nkey = \"soil.geometry.ground_elements\"\nvalues = [2, 4, 8, 16]\ngroup = \"mesh\"\n",
             std::env::current_dir().unwrap(),
         )
         .unwrap();
@@ -344,9 +341,8 @@ mod tests {
                 continue; // unfinished: no point.json
             }
             let scenario = Scenario::parse(&text, pdir.clone()).unwrap();
-            let section: soil_node::continuum::ContinuumSection = toml::from_str(&scenario.node(Role::Soil).unwrap().section).unwrap();
-            let mesh = Mesh::new(&section.geometry);
-            let h = representative_size(&mesh);
+            let mesh = crate::soil_mesh::cells_of(&scenario).unwrap();
+            let h = crate::soil_mesh::representative_size(&mesh);
             hs.push(h);
             // Three jump steps with mesh-dependent cycles; S grows as N^0.25 from the law.
             let cycles = [1.0, 10.0 + p.index as f64, 100.0 + 10.0 * p.index as f64];
@@ -356,7 +352,7 @@ mod tests {
             std::fs::write(pdir.join("point.json"), serde_json::to_string(&super::super::PointOutcome { index: p.index, status: "stopped".into(), exit_code: 0, wall_seconds: 1.0, error: None }).unwrap()).unwrap();
             for k in 1..=3 {
                 let mut csv = String::from("element,plastic_strain,deviator_stress_pa,peak_deviator_stress_pa\n");
-                for e in 0..mesh.elements.len() {
+                for e in 0..mesh.hexahedra.len() {
                     csv.push_str(&format!("{e},0,0,{}\n", 1e3 * law(h, 20.0)));
                 }
                 std::fs::write(pdir.join("settlement").join(format!("step-{k:03}-elements.csv")), csv).unwrap();

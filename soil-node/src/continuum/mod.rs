@@ -49,7 +49,7 @@ use worker::Worker;
 use mesh::Mesh;
 use assembly::{assemble, damping, Assembled};
 use plan::{ports, soil_error, Plan};
-pub use plan::check;
+pub use plan::{cells, check};
 pub use supports::{base_areas, SupportCoupling};
 use supports::TrackSupports;
 pub use section::{ContinuumSection, InterfaceCondensation, Material, Materials, Ordering, OutsideGround};

@@ -128,7 +128,22 @@ pub(super) fn ports(mesh: &Mesh, points: &[[f64; 3]], areas: &[f64], support: &S
             std::array::from_fn(|k| x.iter().map(|p| p[k]).sum::<f64>() / 8.0)
         })
         .collect();
-    let cells = Cells {
+    let inputs = vec![port(TRACK_INTERFACE_DISPLACEMENT), port(TRACK_INTERFACE_VELOCITY)];
+    let outputs = match support.track_soil_exchange {
+        Exchange::Displacement => vec![port(SOIL_INTERFACE_DISPLACEMENT), port(SOIL_INTERFACE_VELOCITY)],
+        Exchange::Robin => vec![port(SOIL_INTERFACE_LOAD)],
+    }
+    .into_iter()
+    .chain([PortSpec { name: SOIL_DEVIATOR_STRESS.into(), len: ne, points: centroids, areas: vec![], cells: Some(cells(mesh)), support_areas: vec![] }])
+    .collect();
+    (inputs, outputs)
+}
+
+/// The mesh's elements as the protocol's cells: what the settlement node sums over depth and
+/// the results' mesh files draw.
+pub fn cells(mesh: &Mesh) -> Cells {
+    let ne = mesh.elements.len();
+    Cells {
         heights: (0..ne).map(|e| mesh.element_height(e)).collect(),
         layer: mesh.zones.iter().map(|&z| zone_index(z)).collect(),
         layers: Zone::ALL.iter().map(|z| z.as_str().to_string()).collect(),
@@ -139,14 +154,34 @@ pub(super) fn ports(mesh: &Mesh, points: &[[f64; 3]], areas: &[f64], support: &S
             .iter()
             .map(|(e, f)| MixedCell { cell: *e as u32, layers: f.iter().map(|(z, _)| zone_index(*z)).collect(), fractions: f.iter().map(|p| p.1).collect() })
             .collect(),
-    };
-    let inputs = vec![port(TRACK_INTERFACE_DISPLACEMENT), port(TRACK_INTERFACE_VELOCITY)];
-    let outputs = match support.track_soil_exchange {
-        Exchange::Displacement => vec![port(SOIL_INTERFACE_DISPLACEMENT), port(SOIL_INTERFACE_VELOCITY)],
-        Exchange::Robin => vec![port(SOIL_INTERFACE_LOAD)],
+        nodes: mesh.nodes.clone(),
+        hexahedra: mesh.elements.iter().map(|e| e.map(|n| n as u32)).collect(),
     }
-    .into_iter()
-    .chain([PortSpec { name: SOIL_DEVIATOR_STRESS.into(), len: ne, points: centroids, areas: vec![], cells: Some(cells), support_areas: vec![] }])
-    .collect();
-    (inputs, outputs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::continuum::mesh::Geometry;
+
+    /// The cells' corners are the mesh's elements: their mean is each cell's centroid, corner
+    /// i + 4 lies under corner i by the cell's height, and the layers are the elements' zones.
+    #[test]
+    fn the_cells_carry_the_mesh_the_report_draws() {
+        let mesh = Mesh::new(&Geometry { x_min: 0.0, x_max: 6.0, element_x: 2.0, ..Default::default() });
+        let c = cells(&mesh);
+        assert_eq!(c.hexahedra.len(), mesh.elements.len());
+        assert_eq!(c.nodes, mesh.nodes);
+        for e in 0..mesh.elements.len() {
+            let x: [[f64; 3]; 8] = c.hexahedra[e].map(|n| c.nodes[n as usize]);
+            assert_eq!(x, mesh.element_coordinates(e));
+            for i in 0..4 {
+                let (top, bottom) = (x[i], x[i + 4]);
+                assert!((top[0] - bottom[0]).abs() < 1e-12 && bottom[2] > top[2], "cell {e}, corner {i}");
+            }
+            let mean = |r: std::ops::Range<usize>| x[r].iter().map(|p| p[2]).sum::<f64>() / 4.0;
+            assert!((mean(4..8) - mean(0..4) - c.heights[e]).abs() < 1e-12);
+            assert_eq!(c.layers[c.layer[e] as usize], mesh.zones[e].as_str());
+        }
+    }
 }

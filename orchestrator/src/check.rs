@@ -64,7 +64,7 @@ pub fn check_scenario(scenario: &Scenario) -> Result<Checked, RunError> {
             Ok(checked)
         }
         Transport::InProcess => check_nodes(scenario, &mut |spec, setup| {
-            crate::subsystem::local_factory(spec.role).check(spec.role, setup).map_err(|source| in_process_error(spec.role, source))
+            crate::subsystem::local_factory(spec.role)?.check(spec.role, setup).map_err(|source| in_process_error(spec.role, source))
         }),
     }
 }

@@ -230,7 +230,7 @@ fn run_local(
     let mut locals = Vec::new();
     let mut upstream = Vec::new();
     for spec in &scenario.nodes {
-        let node = LocalNode::new(spec.role, local_factory(spec.role), &setup_for(scenario, spec.role, &upstream))?;
+        let node = LocalNode::new(spec.role, local_factory(spec.role)?, &setup_for(scenario, spec.role, &upstream))?;
         upstream.extend(node.info().outputs.iter().cloned());
         locals.push(node);
     }

@@ -339,6 +339,9 @@ impl Scenario {
                 format!("must be a whole number of soil steps dt_Z = {dt_z:.9} s (is {windows_f:.6} of them)"),
             ));
         }
+        if run.transport == Transport::InProcess && !cfg!(feature = "in-process") {
+            return Err(err("run.transport", "this orchestrator was built without the `in-process` feature (its node solvers); use \"ipc\" or build it with `--features in-process`"));
+        }
         let contact = contact_defaults(text, raw.coupling.contact);
         raw.coupling.track_soil.validate("coupling.track_soil").map_err(|(f, r)| err(f, r))?;
         if raw.coupling.track_soil.fallback != crate::coupling::Fallback::None {

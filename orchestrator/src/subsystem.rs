@@ -87,12 +87,20 @@ impl Subsystem for LocalNode {
     }
 }
 
-/// The factory of each role's node library, for in-process runs.
-pub fn local_factory(role: Role) -> tttz_node::Factory {
-    match role {
-        Role::Vehicle => vehicle_node::FACTORY,
-        Role::Track => track_node::FACTORY,
-        Role::Soil => soil_node::FACTORY,
-        Role::Settlement => settlement_node::FACTORY,
+/// The factory of each role's node library, for in-process runs (the `in-process` feature;
+/// without it a scenario that asks for in-process nodes is refused at `run.transport`).
+pub fn local_factory(role: Role) -> Result<tttz_node::Factory, RunError> {
+    #[cfg(feature = "in-process")]
+    {
+        Ok(match role {
+            Role::Vehicle => vehicle_node::FACTORY,
+            Role::Track => track_node::FACTORY,
+            Role::Soil => soil_node::FACTORY,
+            Role::Settlement => settlement_node::FACTORY,
+        })
+    }
+    #[cfg(not(feature = "in-process"))]
+    {
+        Err(crate::scenario::ScenarioError { field: "run.transport".into(), reason: format!("the {role:?} node's solver is not in this orchestrator (built without the `in-process` feature)") }.into())
     }
 }

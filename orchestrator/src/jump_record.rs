@@ -4,6 +4,9 @@
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
+use tttz_analysis::Surface;
+
+use crate::scenario::StudySettings;
 
 /// One jump step as `summary.json` lists it (units in the names; README documents each field).
 /// The dynamic quantities are those of the step's passage, which ran on the track as the
@@ -76,4 +79,57 @@ pub struct JumpRecord {
     /// simulated passage (0 if none was predicted; see `orchestrator::passage_prediction`).
     pub prediction_error_a_mm: f64,
     pub prediction_error_b_mm: f64,
+}
+
+/// The settlement quantities of a jump record from the surface columns' settlement (m) and its
+/// layers' parts: the centre line's largest settlement and where, S at A and B, the layers'
+/// shares there, the bending angle. The study and the calibration's replay
+/// ([`crate::calibrate::replay`]) both fill them here, so neither imports the other.
+pub(crate) fn settlement_fields(st: &StudySettings, columns: &[[f64; 2]], settlement: &[f64], layers: &[String], layer_settlement: &[Vec<f64>], record: &mut JumpRecord) {
+    let surface = Surface::new(columns);
+    let total = |c: usize| settlement[c];
+    let xs = surface.xs();
+    let centre: Vec<f64> = xs.iter().map(|&x| surface.at(x, 0.0, &total)).collect();
+    let (imax, smax) = centre.iter().enumerate().fold((0, f64::MIN), |a, (i, &v)| if v > a.1 { (i, v) } else { a });
+    let shares = |x: f64| -> BTreeMap<String, f64> {
+        let s = surface.at(x, 0.0, &total);
+        layers
+            .iter()
+            .enumerate()
+            .map(|(l, name)| {
+                let v = surface.at(x, 0.0, &|c: usize| layer_settlement[c][l]);
+                (name.clone(), if s > 0.0 { v / s } else { 0.0 })
+            })
+            .collect()
+    };
+    let bending = tttz_analysis::bending_angle(&xs, &centre, st.bending_chord);
+    record.max_settlement_mm = smax.max(0.0) * 1e3;
+    record.max_settlement_x_m = xs.get(imax).copied().unwrap_or(0.0);
+    record.settlement_a_mm = surface.at(st.point_a, 0.0, &total) * 1e3;
+    record.settlement_b_mm = surface.at(st.point_b, 0.0, &total) * 1e3;
+    record.layer_shares_a = shares(st.point_a);
+    record.layer_shares_b = shares(st.point_b);
+    record.bending_angle_permille = bending.as_ref().map_or(0.0, |b| b.angle * 1e3);
+    record.bending_angle_x_m = bending.as_ref().map_or(0.0, |b| b.x);
+    record.bending_angle_secant_permille = secant_bending_angle(&xs, &centre, st.bending_secant_from) * 1e3;
+}
+
+/// The secant from `x0` to the largest settlement beyond it: (S_max - S(x0)) / (x_max - x0),
+/// rad; 0 if the settlement does not grow beyond `x0`.
+pub(crate) fn secant_bending_angle(xs: &[f64], centre: &[f64], x0: f64) -> f64 {
+    let s0 = tttz_analysis::interpolate(xs, centre, x0);
+    let (x, s) = xs.iter().zip(centre).filter(|(x, _)| **x > x0).fold((x0, f64::MIN), |a, (&x, &s)| if s > a.1 { (x, s) } else { a });
+    if x > x0 && s > s0 {
+        (s - s0) / (x - x0)
+    } else {
+        0.0
+    }
+}
+
+/// The centre line's settlement (m) at the cross-sections of the surface columns: (x, S).
+pub(crate) fn centre_line(columns: &[[f64; 2]], settlement: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let surface = Surface::new(columns);
+    let xs = surface.xs();
+    let centre = xs.iter().map(|&x| surface.at(x, 0.0, &|c: usize| settlement[c])).collect();
+    (xs, centre)
 }

@@ -212,10 +212,10 @@ pub fn replay(stored: &StoredStudy, scenario: &Scenario, mapping: Mapping) -> Re
         let settlement = acc.settlement(&columns);
         let layer_settlement = columns.layer_settlement(&acc.strain);
         let mut record = JumpRecord { step, cycles: jump.cycles, total_cycles: acc.cycles, threshold_exceeded: jump.threshold_exceeded, max_increment_mm: jump.max_increment * 1e3, ..Default::default() };
-        crate::study::settlement_fields(&scenario.study, &cells.columns, &settlement, &cells.layers, &layer_settlement, &mut record);
+        crate::jump_record::settlement_fields(&scenario.study, &cells.columns, &settlement, &cells.layers, &layer_settlement, &mut record);
         level = record.max_settlement_mm * 1e-3;
         outcome.records.push(record);
-        outcome.centre.push(crate::study::centre_line(&cells.columns, &settlement));
+        outcome.centre.push(crate::jump_record::centre_line(&cells.columns, &settlement));
         if acc.done(&settings) {
             break;
         }

@@ -80,7 +80,7 @@ fn estimate_is_within_a_fifth_of_the_measured_peak() {
         let peak: f64 = stdout.lines().find_map(|l| l.split("PEAK ").nth(1)).expect("the child prints its peak").trim().parse().unwrap();
         let s = ContinuumSection::parse(section).unwrap();
         let on_mesh = setup(section).upstream[0].points.iter().filter(|p| p[0] >= s.geometry.x_min && p[0] <= s.geometry.x_max).count();
-        let e = SizeEstimate::new(&s, on_mesh);
+        let e = SizeEstimate::new(&s, on_mesh, 0);
         let ratio = e.memory_bytes / peak;
         println!("{name}: {:.0} DOFs, factor {:.3e} entries; estimated {:.2} GB, measured peak {:.2} GB (estimate / peak {ratio:.2})", e.dofs, e.factor_entries, e.memory_bytes / 1e9, peak / 1e9);
         assert!((0.8..=1.2).contains(&ratio), "{name}: estimated {:.2} GB against a peak of {:.2} GB", e.memory_bytes / 1e9, peak / 1e9);

@@ -57,7 +57,10 @@ impl Plan {
         }
         let g = &section.geometry;
         let on_mesh = |p: &[f64; 3]| p[0] >= g.x_min - 1e-9 && p[0] <= g.x_max + 1e-9;
-        let estimate = SizeEstimate::new(&section, port.points.iter().filter(|p| on_mesh(p)).count());
+        // Voids: support points without area whose base system has one (the study's).
+        let base = super::base_areas(&port);
+        let voids = (0..port.len).filter(|&i| on_mesh(&port.points[i]) && port.areas[i] == 0.0 && base[i] > 0.0).count();
+        let estimate = SizeEstimate::new(&section, port.points.iter().filter(|p| on_mesh(p)).count(), voids);
         tttz_node::section::fits_in_memory(
             "soil.geometry",
             || format!("soil mesh of {:.3e} DOFs ({:.3e} hexahedra, a factor of {:.3e} entries; setup about {})", estimate.dofs, estimate.counts.elements, estimate.factor_entries, tttz_node::solver::duration_text(estimate.setup_seconds)),

@@ -68,8 +68,9 @@ pub fn factor_entries(c: &MeshCounts, ordering: Ordering) -> f64 {
 }
 
 impl SizeEstimate {
-    /// The soil of `section` under `support_points` of the track on its mesh.
-    pub fn new(section: &ContinuumSection, support_points: usize) -> Self {
+    /// The soil of `section` under `support_points` of the track on its mesh, `voids` of them
+    /// without support (a study's voids: the base system's factors with their springs removed).
+    pub fn new(section: &ContinuumSection, support_points: usize, voids: usize) -> Self {
         let counts = section.geometry.counts();
         let dofs = 3.0 * counts.nodes;
         let elements = counts.elements;
@@ -112,6 +113,12 @@ impl SizeEstimate {
             matrices + z_kept + step_factor_bytes + factor
         };
         let factor_bytes = if single { factor + panels } else { step_factor_bytes + factor };
+        // Voids: the base system's stiffness with their springs put back (the static factor's
+        // matrix) and, with f32 factors, its effective stiffness too (the refined solves'
+        // residuals), held for the whole run, and per factor the Woodbury columns `Y C⁻¹`, n x r
+        // in f64 (`tttz_numerics::sparse::spring_removal`). Measured on the paper-size mesh: a
+        // passage with 10 / 18 voids peaked 1.92 / 1.98 GB above the one without.
+        let voids_bytes = if voids > 0 { (if single { 2.0 } else { 1.0 }) * 16.0 * 72.0 * dofs + 2.0 * 8.0 * dofs * voids as f64 } else { 0.0 };
         let b = nnz_l / dofs.max(1.0);
         let factor_seconds = 1.1 * dofs * b * b / FACTOR_RATE;
         let condensation_seconds = if section.interface_condensation.is_on() { 4.0 * m * nnz_l / SOLVE_RATE } else { 0.0 };
@@ -120,7 +127,7 @@ impl SizeEstimate {
             dofs,
             factor_entries: nnz_l,
             support_points: m,
-            memory_bytes: setup_peak.max(run_peak) + tttz_node::section::PROCESS_BYTES as f64,
+            memory_bytes: setup_peak.max(run_peak) + voids_bytes + tttz_node::section::PROCESS_BYTES as f64,
             assembly_bytes,
             factor_bytes,
             condensation_bytes,
@@ -207,7 +214,28 @@ mod tests {
     fn a_mesh_of_a_hundred_thousand_elements_across_is_estimated_without_building_it() {
         let mut s = ContinuumSection::default();
         s.geometry.elements_across = 100_000;
-        let e = SizeEstimate::new(&s, 500);
+        let e = SizeEstimate::new(&s, 500, 0);
         assert!(e.dofs > 1e7 && e.memory_bytes > 1e13, "{e:?}");
+    }
+
+    /// A study's voids add the base system's two matrices and the Woodbury columns: on the
+    /// paper-size mesh (`paper-resolution`'s section, f32 factors along the track) the
+    /// estimate's increase is within 10% of the measured one (its default study at 340efff:
+    /// the soil's peak 15.25 GB in passage 1 without voids, 17.17 / 17.23 GB in passages 2 and
+    /// 3 with 10 / 18 open voids).
+    #[test]
+    fn voids_add_what_the_paper_size_study_measured() {
+        let mut s = ContinuumSection::default();
+        s.geometry = Geometry { x_min: -10.0, x_max: 50.0, element_x: 0.2, elements_across: 18, layer_elements: [4, 6, 6], ground_depth: 8.0, ground_elements: 16, ground_side_elements: 6, ..Default::default() };
+        s.factor_precision = Precision::Single;
+        s.ordering = Ordering::AlongTrack;
+        s.interface_condensation = InterfaceCondensation::Response;
+        let without = SizeEstimate::new(&s, 573, 0);
+        assert_eq!(without.dofs, 750_393.0);
+        for (voids, measured) in [(10, 17.174605824e9 - 15.251648512e9), (18, 17.227395072e9 - 15.251648512e9)] {
+            let more = SizeEstimate::new(&s, 573, voids).memory_bytes - without.memory_bytes;
+            println!("{voids} voids: {:.3} GB more by the estimate, {:.3} GB measured", more / 1e9, measured / 1e9);
+            assert!((more / measured - 1.0).abs() < 0.1, "{voids} voids: {more} vs {measured}");
+        }
     }
 }

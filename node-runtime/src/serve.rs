@@ -107,6 +107,8 @@ pub fn serve(
 ) -> Result<(), NodeError> {
     let node = link::create_node(run, Some(role))?;
     let mut end = NodeEnd::open(&node, run, role)?;
+    // The orchestrator's `run.spin_wait` (protocol/src/link.rs: why).
+    end.set_spin_wait(link::spin_wait_from_env());
     end.send_control(&ControlReply {
         seq: 0,
         body: ReplyBody::Hello(NodeHello {

@@ -1,7 +1,8 @@
 //! IPC cost of the co-simulation (issue 2). Prints figures; asserts nothing.
 //!
 //! 1. Round trip of one coupling exchange (orchestrator -> node trial -> reply) over iceoryx2,
-//!    with 1,000 and 100,000 f64 per direction, against a loopback node process.
+//!    with 1,000 and 100,000 f64 per direction, against a loopback node process, with both ends
+//!    blocking at once and spinning first (`run.spin_wait`'s default).
 //! 2. The default coupled system run with all subsystems in this process versus as separate
 //!    processes: the IPC overhead as a ratio.
 //!
@@ -16,7 +17,7 @@ use orchestrator::subsystem::Subsystem;
 use orchestrator::supervisor::Supervisor;
 use tttz_protocol::{Role, RunId, Setup};
 
-fn round_trips(len: usize, exchanges: usize) -> (f64, f64, f64) {
+fn round_trips(len: usize, exchanges: usize, spin_wait: Duration) -> (f64, f64, f64) {
     let mut supervisor = Supervisor::new(RunId::fresh()).expect("supervisor");
     let spec = NodeSpec {
         role: Role::Soil,
@@ -34,7 +35,7 @@ fn round_trips(len: usize, exchanges: usize) -> (f64, f64, f64) {
         interfaces: String::new(),
         upstream: vec![],
     };
-    supervisor.spawn(&spec, &PathBuf::from("."), Duration::from_secs(10), Duration::from_secs(30)).expect("loopback node starts");
+    supervisor.spawn(&spec, &PathBuf::from("."), Duration::from_secs(10), Duration::from_secs(30), spin_wait).expect("loopback node starts");
     supervisor.setup(spec.role, &setup).expect("loopback node sets up");
     let node = supervisor.nodes_mut().next().expect("one node");
     let input: Vec<f64> = (0..len).map(|i| i as f64).collect();
@@ -76,11 +77,14 @@ fn coupled(transport: Transport, n_tm: u32, reps: usize) -> (f64, f64) {
 fn main() {
     // `cargo bench` passes `--bench`; nothing else to parse.
     println!("== one coupling exchange over iceoryx2 (orchestrator -> loopback node -> orchestrator)");
-    println!("{:>10} {:>12} {:>12} {:>12} {:>14}", "f64/dir", "median us", "p90 us", "mean us", "GB/s (2 dirs)");
+    println!("{:>10} {:>10} {:>12} {:>12} {:>12} {:>14}", "f64/dir", "spin us", "median us", "p90 us", "mean us", "GB/s (2 dirs)");
+    let spin = Duration::from_secs_f64(orchestrator::scenario::DEFAULT_SPIN_WAIT);
     for (len, n) in [(1_000usize, 5_000usize), (100_000, 500)] {
-        let (median, p90, mean) = round_trips(len, n);
-        let gbs = 2.0 * len as f64 * 8.0 / median / 1e9;
-        println!("{len:>10} {:>12.1} {:>12.1} {:>12.1} {gbs:>14.2}", median * 1e6, p90 * 1e6, mean * 1e6);
+        for spin_wait in [Duration::ZERO, spin] {
+            let (median, p90, mean) = round_trips(len, n, spin_wait);
+            let gbs = 2.0 * len as f64 * 8.0 / median / 1e9;
+            println!("{len:>10} {:>10} {:>12.1} {:>12.1} {:>12.1} {gbs:>14.2}", spin_wait.as_micros(), median * 1e6, p90 * 1e6, mean * 1e6);
+        }
     }
     println!();
     println!("== default coupled chain system: all in one process vs one process per node");

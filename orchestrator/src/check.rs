@@ -57,7 +57,7 @@ pub fn check_scenario(scenario: &Scenario) -> Result<Checked, RunError> {
             check_programs(scenario)?;
             let mut supervisor = Supervisor::new(RunId::fresh())?;
             for spec in &scenario.nodes {
-                supervisor.spawn(spec, &scenario.base_dir, scenario.startup_timeout, scenario.node_timeout)?;
+                supervisor.spawn(spec, &scenario.base_dir, scenario.startup_timeout, scenario.node_timeout, scenario.spin_wait)?;
             }
             let checked = check_nodes(scenario, &mut |spec, setup| supervisor.check(spec.role, setup))?;
             supervisor.shutdown();

@@ -192,7 +192,7 @@ fn start_and_check(scenario: &Scenario, run_id: &RunId) -> Result<(Supervisor, c
     crate::check::check_programs(scenario)?;
     let mut supervisor = Supervisor::new(run_id.clone())?;
     for spec in &scenario.nodes {
-        supervisor.spawn(spec, &scenario.base_dir, scenario.startup_timeout, scenario.node_timeout)?;
+        supervisor.spawn(spec, &scenario.base_dir, scenario.startup_timeout, scenario.node_timeout, scenario.spin_wait)?;
     }
     let checked = crate::check::check_nodes(scenario, &mut |spec, setup| supervisor.check(spec.role, setup))?;
     Ok((supervisor, checked))

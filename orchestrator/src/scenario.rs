@@ -172,6 +172,10 @@ struct RawRun {
     startup_timeout: f64,
     #[serde(default = "default_transport")]
     transport: Transport,
+    /// Seconds the orchestrator and each node look for a message before blocking
+    /// ([`DEFAULT_SPIN_WAIT`]).
+    #[serde(default = "default_spin_wait")]
+    spin_wait: f64,
     /// Start from the static equilibrium of the coupled system at t = 0.
     #[serde(default)]
     static_start: bool,
@@ -190,6 +194,17 @@ fn default_node_timeout() -> f64 {
 fn default_startup_timeout() -> f64 {
     10.0
 }
+/// `run.spin_wait`'s default, s: both ends of a link look for the next message this long,
+/// yielding the core, before they block (`tttz_protocol::link`). Measured on the quick study's
+/// first two passages, the time stepping of the second: blocking at once 7.8 / 9.2 s, 0.2 ms
+/// 4.3 / 4.5 s, 0.5 ms 3.5-4.1 s (1 ms on the orchestrator's side), 2-5 ms 3.9 / 4.3 s; the
+/// whole quick study 98 -> 53 s with identical results. 0 blocks at once (before).
+pub const DEFAULT_SPIN_WAIT: f64 = 5e-4;
+
+fn default_spin_wait() -> f64 {
+    DEFAULT_SPIN_WAIT
+}
+
 fn default_transport() -> Transport {
     Transport::Ipc
 }
@@ -240,6 +255,8 @@ pub struct Scenario {
     pub node_timeout: Duration,
     pub startup_timeout: Duration,
     pub transport: Transport,
+    /// `run.spin_wait`.
+    pub spin_wait: Duration,
     pub static_start: bool,
     /// `run.records` as given (None: the run's or study's default, [`Scenario::record_level`]).
     pub records: Option<RecordLevel>,
@@ -321,6 +338,10 @@ impl Scenario {
                 return Err(err(field, format!("must be 1 to 1e7 s, got {v}")));
             }
         }
+        // Past a few milliseconds spinning only burns a core another node may need.
+        if !(0.0..=0.1).contains(&run.spin_wait) {
+            return Err(err("run.spin_wait", format!("must be 0 to 0.1 s, got {}", run.spin_wait)));
+        }
         let n_tm = match &run.n_tm {
             toml::Value::Integer(n) if *n >= 1 && *n <= u32::MAX as i64 => *n as u32,
             other => {
@@ -374,6 +395,7 @@ impl Scenario {
             node_timeout: Duration::from_secs_f64(run.node_timeout),
             startup_timeout: Duration::from_secs_f64(run.startup_timeout),
             transport: run.transport,
+            spin_wait: Duration::from_secs_f64(run.spin_wait),
             static_start: run.static_start,
             records: run.records,
             track_soil: raw.coupling.track_soil,

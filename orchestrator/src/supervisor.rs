@@ -374,18 +374,22 @@ impl Supervisor {
     }
 
     /// Create the node's services, start its program and check its hello.
-    pub fn spawn(&mut self, spec: &NodeSpec, base_dir: &Path, startup_timeout: Duration, node_timeout: Duration) -> Result<(), RunError> {
+    /// `spin_wait`: how long both ends of the link look for a message before they block
+    /// (scenario `run.spin_wait`; the node learns it from [`link::SPIN_WAIT_ENV`]).
+    pub fn spawn(&mut self, spec: &NodeSpec, base_dir: &Path, startup_timeout: Duration, node_timeout: Duration, spin_wait: Duration) -> Result<(), RunError> {
         let role = spec.role;
         let path = resolve_program(&spec.program, base_dir).map_err(|reason| ScenarioError { field: format!("{role}.program"), reason })?;
         let program = path.display().to_string();
         let iox = self.iox.as_ref().expect("alive until drop");
-        let end = OrchestratorEnd::create(iox, &self.run, role).map_err(|source| RunError::Protocol { role, source })?;
+        let mut end = OrchestratorEnd::create(iox, &self.run, role).map_err(|source| RunError::Protocol { role, source })?;
+        end.set_spin_wait(spin_wait);
         let mut command = std::process::Command::new(&path);
         command
             .arg("--run-id")
             .arg(self.run.as_str())
             .arg("--role")
             .arg(role.as_str())
+            .env(link::SPIN_WAIT_ENV, spin_wait.as_micros().to_string())
             .stdin(Stdio::null())
             .stdout(Stdio::inherit())
             .stderr(Stdio::inherit());

@@ -2,8 +2,14 @@
 //!
 //! Six iceoryx2 services per link (see [`Channel`]). The orchestrator creates them before it
 //! starts the node; the node opens them, creates its ports and announces itself with `Hello`.
-//! Neither side spins: a sender publishes and then notifies the peer's event; a receiver drains
-//! its subscribers and only then blocks on its event listener with a timeout.
+//! A sender publishes and then notifies the peer's event; a receiver drains its subscribers,
+//! looks again for up to its spin-wait budget (yielding the core between looks), and only then
+//! blocks on its event listener with a timeout. Why the spin: a blocked receiver wakes through
+//! the kernel (a datagram and a context switch, about 60 µs on the 2-core machine), and a
+//! passage makes some 10⁵ round trips; the quick study's first two passages took 7.8-9.2 s of
+//! windows blocking at once and 3.5-4.1 s with 0.5-1 ms of spinning on both sides (and the
+//! same results), 3.0 s with every node in-process. The yield keeps a spinning process from
+//! taking the core of a node that computes (spinning without it was slower than blocking).
 
 use core::time::Duration;
 use std::time::Instant;
@@ -30,6 +36,16 @@ const BUFFER: usize = 16;
 /// First slice allocation; publishers grow by powers of two when a payload is larger.
 const INITIAL_F64: usize = 1024;
 const INITIAL_BYTES: usize = 64 * 1024;
+
+/// The environment variable by which the orchestrator tells a node program its spin-wait
+/// budget, in microseconds (scenario `run.spin_wait`); absent: 0, block at once. A node that
+/// ignores it still speaks the protocol.
+pub const SPIN_WAIT_ENV: &str = "TTTZ_SPIN_WAIT_US";
+
+/// The spin-wait budget [`SPIN_WAIT_ENV`] gives this process (0 when absent or unreadable).
+pub fn spin_wait_from_env() -> Duration {
+    std::env::var(SPIN_WAIT_ENV).ok().and_then(|v| v.trim().parse::<u64>().ok()).map_or(Duration::ZERO, Duration::from_micros)
+}
 
 /// The builder of one pub-sub service of a link; both ends use it, so the quality of service
 /// the orchestrator creates is exactly what the node asks for when it opens.
@@ -70,6 +86,7 @@ pub struct OrchestratorEnd {
     control_reply: Subscriber<Ipc, [u8], ()>,
     wake_node: Notifier<Ipc>,
     woken: Listener<Ipc>,
+    spin_wait: Duration,
 }
 
 impl OrchestratorEnd {
@@ -102,7 +119,13 @@ impl OrchestratorEnd {
                 control_reply.subscriber_builder().create()),
             wake_node: ipc_try!(role, "creating the wake-node notifier", wake_node.notifier_builder().create()),
             woken: ipc_try!(role, "creating the wake-orchestrator listener", woken.listener_builder().create()),
+            spin_wait: Duration::ZERO,
         })
+    }
+
+    /// How long [`OrchestratorEnd::poll`] looks for a reply before it blocks.
+    pub fn set_spin_wait(&mut self, spin_wait: Duration) {
+        self.spin_wait = spin_wait;
     }
 
     pub fn role(&self) -> Role {
@@ -151,7 +174,7 @@ impl OrchestratorEnd {
     /// a node's `Error` is seen before anything else it may have left behind.
     pub fn poll(&self, timeout: Duration) -> Result<Option<Reply>, ProtocolError> {
         let role = self.role;
-        let deadline = Instant::now() + timeout;
+        let waiter = Waiter::new(timeout, self.spin_wait);
         loop {
             if let Some(sample) = ipc_try!(role, "receiving a control reply", self.control_reply.receive()) {
                 return Ok(Some(Reply::Control(messages::decode(role, sample.payload())?)));
@@ -159,11 +182,9 @@ impl OrchestratorEnd {
             if let Some(sample) = ipc_try!(role, "receiving a reply", self.reply.receive()) {
                 return Ok(Some(Reply::Trial(sample)));
             }
-            let now = Instant::now();
-            if now >= deadline {
+            if !waiter.wait(role, &self.woken, "waiting for the node")? {
                 return Ok(None);
             }
-            wait(role, &self.woken, deadline - now, "waiting for the node")?;
         }
     }
 }
@@ -186,6 +207,7 @@ pub struct NodeEnd {
     woken: Listener<Ipc>,
     pending_command: Option<CommandSample>,
     pending_control: Option<ControlRequest>,
+    spin_wait: Duration,
 }
 
 impl NodeEnd {
@@ -219,7 +241,13 @@ impl NodeEnd {
             woken: ipc_try!(role, "creating the wake-node listener", wake_node.listener_builder().create()),
             pending_command: None,
             pending_control: None,
+            spin_wait: Duration::ZERO,
         })
+    }
+
+    /// How long [`NodeEnd::next`] looks for a message before it blocks.
+    pub fn set_spin_wait(&mut self, spin_wait: Duration) {
+        self.spin_wait = spin_wait;
     }
 
     pub fn role(&self) -> Role {
@@ -260,7 +288,7 @@ impl NodeEnd {
     /// The next message in `seq` order, waiting up to `timeout`; `None` if nothing came.
     pub fn next(&mut self, timeout: Duration) -> Result<Option<Inbound>, ProtocolError> {
         let role = self.role;
-        let deadline = Instant::now() + timeout;
+        let waiter = Waiter::new(timeout, self.spin_wait);
         loop {
             if self.pending_command.is_none() {
                 self.pending_command = ipc_try!(role, "receiving a command", self.command.receive());
@@ -285,12 +313,38 @@ impl NodeEnd {
                     detail: format!("message {want} is missing from both channels"),
                 });
             }
-            let now = Instant::now();
-            if now >= deadline {
+            if !waiter.wait(role, &self.woken, "waiting for the orchestrator")? {
                 return Ok(None);
             }
-            wait(role, &self.woken, deadline - now, "waiting for the orchestrator")?;
         }
+    }
+}
+
+/// The waits of one receive: spin (yielding) until the spin budget is spent, then block on
+/// the event listener until the deadline.
+struct Waiter {
+    deadline: Instant,
+    spin_until: Instant,
+}
+
+impl Waiter {
+    fn new(timeout: Duration, spin_wait: Duration) -> Self {
+        let now = Instant::now();
+        Waiter { deadline: now + timeout, spin_until: now + spin_wait.min(timeout) }
+    }
+
+    /// Wait before the caller looks at its subscribers again; false once the deadline passed.
+    fn wait(&self, role: Role, listener: &Listener<Ipc>, what: &'static str) -> Result<bool, ProtocolError> {
+        let now = Instant::now();
+        if now >= self.deadline {
+            return Ok(false);
+        }
+        if now < self.spin_until {
+            std::thread::yield_now();
+        } else {
+            wait(role, listener, self.deadline - now, what)?;
+        }
+        Ok(true)
     }
 }
 

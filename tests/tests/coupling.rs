@@ -196,8 +196,15 @@ fn in_process_transport_gives_the_same_numbers_as_processes() {
     let text_local = text.replace("n_tm = 2", "n_tm = 2\ntransport = \"in-process\"");
     let f = run(&scratch.write("local.toml", &text_local), &local);
     assert_eq!(f.code, Some(0), "{}", f.stderr);
+    // Blocking at once instead of spinning first (`run.spin_wait`, protocol/src/link.rs) changes
+    // when the processes look at their channels, never what they compute.
+    let blocking = scratch.dir.join("blocking");
+    let text_blocking = text.replace("n_tm = 2", "n_tm = 2\nspin_wait = 0.0");
+    let f = run(&scratch.write("blocking.toml", &text_blocking), &blocking);
+    assert_eq!(f.code, Some(0), "{}", f.stderr);
     for role in ["vehicle", "track", "soil"] {
         assert_eq!(read_records(&ipc, role), read_records(&local, role), "{role} records differ");
+        assert_eq!(read_records(&ipc, role), read_records(&blocking, role), "{role} records differ without spinning");
     }
 }
 

@@ -97,8 +97,9 @@ fn issue15_every_point_gives_what_its_scenario_gives_alone() {
 #[test]
 fn issue15_a_killed_sweep_resumes_to_the_same_table() {
     let s = Scratch::new("sweep-resume");
-    // About 2 s a point: long enough to be killed in the middle of one.
-    let file = s.write("chains.toml", &chains_sweep(2.4));
+    // About 1.5 s a point (0.7 s at 2.4 s simulated since the links spin-wait): long enough to
+    // be killed in the middle of one.
+    let file = s.write("chains.toml", &chains_sweep(4.8));
     let reference = s.dir.join("reference");
     let f = sweep(&file, &reference, &["-j", "1"]);
     assert_eq!(f.code, Some(0), "{}\n{}", f.stdout, f.stderr);
@@ -109,7 +110,7 @@ fn issue15_a_killed_sweep_resumes_to_the_same_table() {
         assert!(Instant::now() < deadline, "the second point did not start");
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(800));
+    std::thread::sleep(Duration::from_millis(400));
     running.child.kill().unwrap();
     let killed = running.finish(Duration::from_secs(10));
     let tasks: Vec<u32> = killed.stderr.lines().filter(|l| l.contains("sweep point started")).filter_map(|l| l.split("pid=").nth(1)?.split_whitespace().next()?.parse().ok()).collect();

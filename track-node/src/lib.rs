@@ -7,12 +7,15 @@
 //! - [`assembly`]: element kernels assembled into M, C, K, fasteners, filling layer, supports;
 //! - [`rest_on_settlement`]: the track's own weight on the settled soil with unilateral
 //!   contact (the jump-step study's settlement-to-irregularity step);
+//! - [`receptance`]: the rails' response to the wheel forces within a step, which answers the
+//!   contact's iterations without a solve;
 //! - [`slab_track`]: the solver (moving wheel loads, soil coupling, Newmark, static trials).
 
 pub mod assembly;
 pub mod lateral_rails;
 pub mod mesh;
 pub mod overlap;
+pub mod receptance;
 pub mod rest_on_settlement;
 pub mod section;
 pub mod slab_track;

@@ -45,6 +45,10 @@ pub struct SlabTrackSection {
     pub newmark: NewmarkParameters,
     /// Gravitational acceleration for the track's own weight on the settled soil, m/s².
     pub gravity: f64,
+    /// Answer a trial that changes only the wheel-rail forces of the step from the rails'
+    /// receptance instead of a solve, and solve once the forces the step accepts
+    /// (`crate::receptance`; the same outputs to rounding). `false`: solve every trial.
+    pub receptance: bool,
 }
 
 /// The members' element family (`[track] elements`).
@@ -195,6 +199,7 @@ impl Default for SlabTrackSection {
             rayleigh_beta: 1.93e-5,
             newmark: NewmarkParameters::default(),
             gravity: 9.81,
+            receptance: true,
         }
     }
 }

@@ -20,6 +20,7 @@ use tttz_protocol::{CheckReport, NodeInfo, PortSpec, Setup, StudyReply, StudyReq
 
 use crate::assembly::{assemble, SupportPoint};
 use crate::lateral_rails::LateralRails;
+use crate::receptance::Receptance;
 use crate::rest_on_settlement::RestingTrack;
 use crate::mesh::TrackMesh;
 use crate::section::SlabTrackSection;
@@ -58,6 +59,21 @@ pub struct SlabTrack {
     /// The rails' lateral bending and torsion, with a spatial train (the vehicle publishes
     /// lateral wheel loads); its own state history (no records).
     lateral: Option<Lateral>,
+    /// With `track.receptance`: the rails' receptance, the last trial of the current step that
+    /// was solved, and the inputs of a later trial answered from it (solved when accepted).
+    receptance: Option<Receptance>,
+    solved: Option<SolvedTrial>,
+    unsolved: Option<(f64, f64, Vec<f64>)>,
+    /// Trials answered by the receptance, and steps whose accepted trial was solved again.
+    receptance_trials: usize,
+    resolved_steps: usize,
+}
+
+/// A trial of the current step that was solved: its step, input and output.
+struct SolvedTrial {
+    dt: f64,
+    input: Vec<f64>,
+    output: Vec<f64>,
 }
 
 /// The lateral rails and their state.
@@ -77,6 +93,11 @@ fn outputs_len(nw: usize, ns: usize, lateral: bool) -> usize {
 fn dot(w: &[(usize, f64)], u: &[f64]) -> f64 {
     w.iter().map(|(i, c)| c * u[*i]).sum()
 }
+
+/// Entries a receptance column keeps at most, for the memory estimate: on the default track
+/// (0.2 ms steps) its first 0.12 s kept 277,526 entries in 860 columns, 323 a column (the
+/// response to a unit load dies out within a few metres, `crate::receptance::DROP`).
+const RECEPTANCE_ENTRIES: usize = 1000;
 
 /// The checked plan of a track: what `Check` and `Setup` both build and refuse.
 struct Plan {
@@ -119,10 +140,14 @@ impl Plan {
     /// the resting track's copy of K) and 18 MB besides (measured: 52 and 105 MB peak resident
     /// for the 2,244- and 7,220-DOF tracks of the `quick` and `default` scenarios), the records
     /// of every step.
+    /// With `receptance`, its columns: one per rail DOF, each at most [`RECEPTANCE_ENTRIES`]
+    /// entries of 12 bytes.
     fn memory_bytes(&self, setup: &Setup) -> u64 {
         let n = self.mesh.dofs as f64;
         let steps = if setup.dt > 0.0 { setup.duration / setup.dt + 1.0 } else { 1.0 };
-        (11.0e3 * n + 18.0e6 + 8.0 * steps * (4 * self.section.monitors.len() + 1) as f64) as u64 + tttz_node::section::PROCESS_BYTES
+        let rail_dofs: usize = self.mesh.rails.iter().map(|r| r.xs.len() * r.dofs_per_node).sum();
+        let receptance = if self.section.receptance && setup.dt > 0.0 { 12 * rail_dofs * (rail_dofs + self.assembled.supports.len()).min(RECEPTANCE_ENTRIES) } else { 0 };
+        (11.0e3 * n + 18.0e6 + 8.0 * steps * (4 * self.section.monitors.len() + 1) as f64) as u64 + receptance as u64 + tttz_node::section::PROCESS_BYTES
     }
 }
 
@@ -206,6 +231,7 @@ impl SlabTrack {
         let n = mesh.dofs;
         let names = monitors.iter().map(|m| (m.name.clone(), m.unit.to_string())).collect();
         let history = History::new(State::zeros(n), names, vec![0.0; monitors.len()]);
+        let receptance = (section.receptance && setup.dt > 0.0).then(|| Receptance::new(&mesh.rails, a.supports.len(), &newmark));
         Ok(SlabTrack {
             model: setup.model.clone(),
             supports: a.supports,
@@ -220,6 +246,11 @@ impl SlabTrack {
             monitors,
             resting,
             lateral,
+            receptance,
+            solved: None,
+            unsolved: None,
+            receptance_trials: 0,
+            resolved_steps: 0,
         })
     }
 
@@ -267,28 +298,14 @@ impl SlabTrack {
     pub fn trial_state(&self) -> &State {
         self.history.trial()
     }
-}
 
-impl Solver for SlabTrack {
-    fn info(&self) -> NodeInfo {
-        let (nw, ns) = (self.n_wheels, self.supports.len());
-        let (inputs, outputs) = ports(&self.supports, &self.support, nw, self.lateral.is_some());
-        let lateral_dofs = self.lateral.as_ref().map_or(0, |l| l.rails.dofs);
-        NodeInfo {
-            model: self.model.clone(),
-            dofs: self.mesh.dofs + lateral_dofs,
-            inputs,
-            outputs,
-            initial_output: vec![0.0; outputs_len(nw, ns, self.lateral.is_some())],
-            notes: vec![describe(&self.mesh, ns, lateral_dofs)],
-        }
-    }
-
-    fn trial(&mut self, t: f64, dt: f64, input: &[f64], output: &mut [f64]) -> Result<(), SolverError> {
+    /// The vertical part of a solved trial: wheel and soil loads, the Newmark step (or the
+    /// static equilibrium at `dt = 0`), the rail and support outputs and the records.
+    fn vertical_trial(&mut self, t: f64, dt: f64, input: &[f64], output: &mut [f64]) -> Result<(), SolverError> {
         let (nw, ns) = (self.n_wheels, self.supports.len());
         let (forces, rest) = input.split_at(nw);
         let (positions, rest) = rest.split_at(nw);
-        let (lateral_in, soil_in) = rest.split_at(if self.lateral.is_some() { 2 * nw } else { 0 });
+        let soil_in = &rest[if self.lateral.is_some() { 2 * nw } else { 0 }..];
         self.load.iter_mut().for_each(|f| *f = 0.0);
         // A wheel off the rails can only be a wrong input (the check keeps every wheel on them
         // for the whole run): its load would be dropped and its rail read as undeflected,
@@ -315,8 +332,7 @@ impl Solver for SlabTrack {
             }
         }
         let (current, trial) = self.history.current_and_trial();
-        let fresh_history = dt != 0.0 && !self.history_load_valid;
-        if fresh_history {
+        if dt != 0.0 && !self.history_load_valid {
             self.history_load.iter_mut().for_each(|v| *v = 0.0);
             self.newmark.add_history_load(current, &mut self.history_load);
             self.history_load_valid = true;
@@ -327,30 +343,12 @@ impl Solver for SlabTrack {
         let s = self.history.trial();
         let (rail_u, rest) = output.split_at_mut(nw);
         let (rail_v, rest) = rest.split_at_mut(nw);
-        let (lateral_out, rest) = rest.split_at_mut(if self.lateral.is_some() { 2 * nw } else { 0 });
+        let rest = &mut rest[if self.lateral.is_some() { 2 * nw } else { 0 }..];
         let (track_u, track_v) = rest.split_at_mut(ns);
         for (i, &x) in positions.iter().enumerate() {
             let w = self.mesh.rails[i % 2].interpolation(x, 0.0);
             rail_u[i] = w.as_ref().map_or(0.0, |w| dot(w, &s.u));
             rail_v[i] = w.as_ref().map_or(0.0, |w| dot(w, &s.v));
-        }
-        if let Some(l) = &mut self.lateral {
-            l.load.iter_mut().for_each(|f| *f = 0.0);
-            for (i, &x) in positions.iter().enumerate() {
-                l.rails.add_wheel_load(i % 2, x, lateral_in[i], lateral_in[nw + i], &mut l.load);
-            }
-            let (current, trial) = l.history.current_and_trial();
-            if fresh_history {
-                l.history_load.iter_mut().for_each(|v| *v = 0.0);
-                l.rails.add_history_load(current, &mut l.history_load);
-            }
-            l.rails.advance(dt, current, Some(&l.history_load), &l.load, trial)?;
-            l.history.set_trial(t, vec![]);
-            let s = l.history.trial();
-            for (i, &x) in positions.iter().enumerate() {
-                lateral_out[i] = l.rails.head(i % 2, x, &s.u);
-                lateral_out[nw + i] = l.rails.head(i % 2, x, &s.v);
-            }
         }
         for (j, p) in self.supports.iter().enumerate() {
             track_u[j] = dot(&p.weights, &s.u);
@@ -368,15 +366,125 @@ impl Solver for SlabTrack {
         Ok(())
     }
 
+    /// The lateral rails' trial under the wheels' lateral forces and roll moments (nothing
+    /// without a spatial train); `fresh_history`: the step's first trial from this state.
+    fn lateral_trial(&mut self, t: f64, dt: f64, input: &[f64], output: &mut [f64], fresh_history: bool) -> Result<(), SolverError> {
+        let nw = self.n_wheels;
+        let Some(l) = &mut self.lateral else { return Ok(()) };
+        let positions = &input[nw..2 * nw];
+        let lateral_in = &input[2 * nw..4 * nw];
+        let lateral_out = &mut output[2 * nw..4 * nw];
+        l.load.iter_mut().for_each(|f| *f = 0.0);
+        for (i, &x) in positions.iter().enumerate() {
+            l.rails.add_wheel_load(i % 2, x, lateral_in[i], lateral_in[nw + i], &mut l.load);
+        }
+        let (current, trial) = l.history.current_and_trial();
+        if fresh_history {
+            l.history_load.iter_mut().for_each(|v| *v = 0.0);
+            l.rails.add_history_load(current, &mut l.history_load);
+        }
+        l.rails.advance(dt, current, Some(&l.history_load), &l.load, trial)?;
+        l.history.set_trial(t, vec![]);
+        let s = l.history.trial();
+        for (i, &x) in positions.iter().enumerate() {
+            lateral_out[i] = l.rails.head(i % 2, x, &s.u);
+            lateral_out[nw + i] = l.rails.head(i % 2, x, &s.v);
+        }
+        Ok(())
+    }
+
+    /// Whether a trial's vertical part may be answered by the receptance: the step's last
+    /// solved trial had the same step, wheel positions and soil input, from the same current
+    /// state (so only the wheel-rail forces differ; the lateral loads load only the lateral
+    /// rails, which take their own trial).
+    fn answers_by_receptance(&self, dt: f64, input: &[f64]) -> bool {
+        let (Some(_), Some(solved)) = (&self.receptance, &self.solved) else { return false };
+        let nw = self.n_wheels;
+        let soil = 2 * nw + if self.lateral.is_some() { 2 * nw } else { 0 };
+        dt != 0.0 && self.history_load_valid && solved.dt == dt && solved.input[nw..2 * nw] == input[nw..2 * nw] && solved.input[soil..] == input[soil..]
+    }
+
+    /// A trial answered by the receptance from the step's last solved one: its vertical outputs
+    /// plus the change the new wheel-rail forces make. The lateral rails, which the forces'
+    /// lateral parts load, take their own trial. The state is solved when the trial is
+    /// accepted ([`SlabTrack::solve_unsolved`]).
+    fn receptance_trial(&mut self, t: f64, dt: f64, input: &[f64], output: &mut [f64]) -> Result<(), SolverError> {
+        let (nw, ns) = (self.n_wheels, self.supports.len());
+        let solved = self.solved.take().expect("checked by answers_by_receptance");
+        output.copy_from_slice(&solved.output);
+        let (forces, rest) = input.split_at(nw);
+        let positions = &rest[..nw];
+        let wheels: Vec<Vec<(usize, f64)>> = positions.iter().enumerate().map(|(i, &x)| self.mesh.rails[i % 2].interpolation(x, 0.0).unwrap_or_default()).collect();
+        let (rail_u, rest) = output.split_at_mut(nw);
+        let (rail_v, rest) = rest.split_at_mut(nw);
+        let rest = &mut rest[if self.lateral.is_some() { 2 * nw } else { 0 }..];
+        let (track_u, track_v) = rest.split_at_mut(ns);
+        let receptance = self.receptance.as_mut().expect("checked by answers_by_receptance");
+        receptance.add_change(&wheels, &solved.input[..nw], forces, &mut self.newmark, &self.supports, rail_u, rail_v, track_u, track_v);
+        self.solved = Some(solved);
+        self.lateral_trial(t, dt, input, output, false)?;
+        self.unsolved = Some((t, dt, input.to_vec()));
+        self.receptance_trials += 1;
+        Ok(())
+    }
+
+    /// Solve the vertical state of a trial the receptance answered, before it is accepted.
+    fn solve_unsolved(&mut self) -> Result<(), SolverError> {
+        let Some((t, dt, input)) = self.unsolved.take() else { return Ok(()) };
+        let mut output = vec![0.0; self.solved.as_ref().map_or(0, |s| s.output.len())];
+        self.vertical_trial(t, dt, &input, &mut output)?;
+        self.resolved_steps += 1;
+        Ok(())
+    }
+
+    /// Trials answered by the receptance and steps solved again when accepted (for the
+    /// node's notes and the tests), and the receptance's columns solved and entries kept.
+    pub fn receptance_counts(&self) -> (usize, usize, usize, usize) {
+        let (columns, entries) = self.receptance.as_ref().map_or((0, 0), |r| (r.solved(), r.entries()));
+        (self.receptance_trials, self.resolved_steps, columns, entries)
+    }
+}
+
+impl Solver for SlabTrack {
+    fn info(&self) -> NodeInfo {
+        let (nw, ns) = (self.n_wheels, self.supports.len());
+        let (inputs, outputs) = ports(&self.supports, &self.support, nw, self.lateral.is_some());
+        let lateral_dofs = self.lateral.as_ref().map_or(0, |l| l.rails.dofs);
+        NodeInfo {
+            model: self.model.clone(),
+            dofs: self.mesh.dofs + lateral_dofs,
+            inputs,
+            outputs,
+            initial_output: vec![0.0; outputs_len(nw, ns, self.lateral.is_some())],
+            notes: vec![describe(&self.mesh, ns, lateral_dofs)],
+        }
+    }
+
+    fn trial(&mut self, t: f64, dt: f64, input: &[f64], output: &mut [f64]) -> Result<(), SolverError> {
+        if self.answers_by_receptance(dt, input) {
+            return self.receptance_trial(t, dt, input, output);
+        }
+        let fresh_history = dt != 0.0 && !self.history_load_valid;
+        self.vertical_trial(t, dt, input, output)?;
+        self.lateral_trial(t, dt, input, output, fresh_history)?;
+        self.unsolved = None;
+        self.solved = (self.receptance.is_some() && dt != 0.0).then(|| SolvedTrial { dt, input: input.to_vec(), output: output.to_vec() });
+        Ok(())
+    }
+
     fn accept(&mut self) -> Result<(), SolverError> {
+        self.solve_unsolved()?;
         self.history_load_valid = false;
+        self.solved = None;
         if let Some(l) = &mut self.lateral {
             l.history.accept()?;
         }
         self.history.accept()
     }
     fn commit(&mut self) -> Result<(), SolverError> {
+        self.solve_unsolved()?;
         self.history_load_valid = false;
+        self.solved = None;
         if let Some(l) = &mut self.lateral {
             l.history.commit()?;
         }
@@ -384,6 +492,8 @@ impl Solver for SlabTrack {
     }
     fn rollback(&mut self) {
         self.history_load_valid = false;
+        self.solved = None;
+        self.unsolved = None;
         if let Some(l) = &mut self.lateral {
             l.history.rollback();
         }
@@ -395,6 +505,8 @@ impl Solver for SlabTrack {
     }
     fn restore(&mut self, bytes: &[u8]) -> Result<(), SolverError> {
         self.history_load_valid = false;
+        self.solved = None;
+        self.unsolved = None;
         let ((vertical, lateral), _): ((Vec<u8>, Option<Vec<u8>>), usize) =
             bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| SolverError::Checkpoint { what: "track", reason: format!("cannot be read: {e}") })?;
         match (&mut self.lateral, lateral) {
@@ -405,6 +517,9 @@ impl Solver for SlabTrack {
         self.history.restore(&vertical)
     }
     fn records(&mut self) -> tttz_protocol::Records {
+        if let Some(r) = &self.receptance {
+            tracing::info!(answered = self.receptance_trials, solved_again = self.resolved_steps, columns = r.solved(), entries = r.entries(), "track trials answered by the rails' receptance");
+        }
         self.history.records()
     }
     fn study(&mut self, request: StudyRequest) -> Result<StudyReply, SolverError> {
@@ -557,6 +672,54 @@ mod tests {
             assert!(q == 2 || (changes[1] < changes[0] && changes[2] < changes[1]), "{name} converges: {changes:?}");
             assert!((results[0][q] - finest[q]).abs() < tolerance * finest[q], "{name}: default mesh off the finest by more than {tolerance}");
         }
+    }
+
+    /// A trial that changes only the wheel-rail forces of a step, answered by the receptance,
+    /// gives the outputs a solve gives (to rounding), and the state it is accepted with is the
+    /// solved one: on the plate track with a spatial train's lateral loads and a moving soil,
+    /// two steps of four wheels, three force iterates each, against a track that solves every
+    /// trial (`receptance = false`).
+    #[test]
+    fn the_receptance_answers_a_force_iterate_as_a_solve() {
+        let interfaces = "track_soil_exchange = \"displacement\"\nsupport_stiffness_per_area = 1.0e9\n";
+        let build = |receptance: bool| {
+            let mut s = setup(&format!("x_start = 0.0\nlength = 17.0\nmonitors = [8.0]\nreceptance = {receptance}\n"), interfaces, 4);
+            s.dt = 2e-4;
+            s.dt_r = 2e-4;
+            s.upstream.push(PortSpec::new(WHEEL_RAIL_LATERAL_FORCE, 4));
+            SlabTrack::new(&s, false).unwrap()
+        };
+        let (mut fast, mut solving) = (build(true), build(false));
+        let ns = fast.supports.len();
+        let out_len = outputs_len(4, ns, true);
+        let mut worst: f64 = 0.0;
+        for step in 0..2 {
+            let t = 2e-4 * (step + 1) as f64;
+            let xs = [7.1 + 0.017 * step as f64, 7.1 + 0.017 * step as f64, 9.6, 9.6];
+            for k in 0..3 {
+                let f = 7.0e4 * (1.0 + 0.01 * k as f64);
+                let mut input = vec![f, 1.02 * f, 0.97 * f, f];
+                input.extend(xs);
+                input.extend([1e3 * k as f64, -2e3, 0.0, 5e2, 10.0, 0.0, -20.0, 0.0]);
+                input.extend((0..2 * ns).map(|j| 1e-5 * ((j as f64) * 0.37 + step as f64).sin()));
+                let (mut a, mut b) = (vec![0.0; out_len], vec![0.0; out_len]);
+                fast.trial(t, 2e-4, &input, &mut a).unwrap();
+                solving.trial(t, 2e-4, &input, &mut b).unwrap();
+                let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+                    worst = worst.max((x - y).abs() / scale);
+                    assert!((x - y).abs() <= 1e-12 * scale, "step {step}, iterate {k}, output {i}: {x:e} against {y:e}");
+                }
+            }
+            fast.accept().unwrap();
+            solving.accept().unwrap();
+            let (u, v) = (&fast.history.current().u, &solving.history.current().u);
+            assert!(u.iter().zip(v).all(|(x, y)| x == y), "step {step}: the accepted state is the solved one");
+        }
+        let (answered, resolved, columns, entries) = fast.receptance_counts();
+        println!("receptance: {answered} trials answered, {resolved} steps solved again, {columns} columns, {entries} entries kept; worst output difference {worst:e} of the largest");
+        assert_eq!((answered, resolved), (4, 2));
+        assert!(columns > 0 && columns <= 16, "{columns} columns for 4 wheels on 2 elements' 8 DOFs each, two positions");
     }
 
     /// The plate track and the beam track carry the same wheelset to the soil with nearly the

@@ -40,7 +40,7 @@ pub fn column_under(cells: &Cells, x: f64) -> Vec<usize> {
         .filter_map(|e| {
             let c = corners(cells, e);
             let ((x0, x1), (y0, y1)) = (range(&c, 0), range(&c, 1));
-            (x >= x0 && x < x1 && 0.0 >= y0 && 0.0 < y1).then(|| (e, c.iter().map(|p| p[2]).sum::<f64>() / 8.0))
+            (x >= x0 && x < x1 && 0.0 >= y0 && 0.0 < y1).then(|| (e, centre_depth(cells, e)))
         })
         .collect();
     column.sort_by(|a, b| a.1.total_cmp(&b.1));

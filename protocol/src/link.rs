@@ -5,11 +5,13 @@
 //! A sender publishes and then notifies the peer's event; a receiver drains its subscribers,
 //! looks again for up to its spin-wait budget (yielding the core between looks), and only then
 //! blocks on its event listener with a timeout. Why the spin: a blocked receiver wakes through
-//! the kernel (a datagram and a context switch, about 60 µs on the 2-core machine), and a
-//! passage makes some 10⁵ round trips; the quick study's first two passages took 7.8-9.2 s of
-//! windows blocking at once and 3.5-4.1 s with 0.5-1 ms of spinning on both sides (and the
-//! same results), 3.0 s with every node in-process. The yield keeps a spinning process from
-//! taking the core of a node that computes (spinning without it was slower than blocking).
+//! the kernel (a datagram and a context switch): a round trip of 1,000 f64 each way took
+//! 75 µs blocking against 6.6 µs spinning first on the 2-core machine (the `coupling_ipc`
+//! bench), and a passage makes some 10⁵ round trips; the quick study's first two passages
+//! took 7.8-9.2 s of windows blocking at once and 3.5-4.1 s with 0.5-1 ms of spinning on both
+//! sides (and the same results), 3.0 s with every node in-process. The yield keeps a spinning
+//! process from taking the core of a node that computes (spinning without it was slower than
+//! blocking).
 
 use core::time::Duration;
 use std::time::Instant;

@@ -197,8 +197,8 @@ fn default_startup_timeout() -> f64 {
 /// `run.spin_wait`'s default, s: both ends of a link look for the next message this long,
 /// yielding the core, before they block (`tttz_protocol::link`). Measured on the quick study's
 /// first two passages, the time stepping of the second: blocking at once 7.8 / 9.2 s, 0.2 ms
-/// 4.3 / 4.5 s, 0.5 ms 3.5-4.1 s (1 ms on the orchestrator's side), 2-5 ms 3.9 / 4.3 s; the
-/// whole quick study 98 -> 53 s with identical results. 0 blocks at once (before).
+/// 4.3 / 4.5 s, 0.5 ms 3.5-4.1 s (1 ms on the orchestrator's side), 2-5 ms 3.9 / 4.3 s, with
+/// identical results (README "Benchmarks": the back-to-back ratios). 0 blocks at once (before).
 pub const DEFAULT_SPIN_WAIT: f64 = 5e-4;
 
 fn default_spin_wait() -> f64 {

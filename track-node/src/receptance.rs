@@ -76,11 +76,6 @@ impl Receptance {
         self.solved
     }
 
-    /// Forget every column (the step matrix changed).
-    pub fn clear(&mut self) {
-        self.columns.iter_mut().for_each(|c| *c = None);
-    }
-
     /// Index of a rail DOF among the rails' DOFs.
     fn rail_index(&self, dof: usize) -> usize {
         let [(a, na), (b, nb)] = self.rails;

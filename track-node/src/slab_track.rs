@@ -69,11 +69,13 @@ pub struct SlabTrack {
     resolved_steps: usize,
 }
 
-/// A trial of the current step that was solved: its step, input and output.
+/// A trial of the current step that was solved: its step, input and output, and the rails'
+/// interpolation `(dof, weight)` at each wheel (the answered trials have the same positions).
 struct SolvedTrial {
     dt: f64,
     input: Vec<f64>,
     output: Vec<f64>,
+    wheels: Vec<Vec<(usize, f64)>>,
 }
 
 /// The lateral rails and their state.
@@ -412,15 +414,13 @@ impl SlabTrack {
         let (nw, ns) = (self.n_wheels, self.supports.len());
         let solved = self.solved.take().expect("checked by answers_by_receptance");
         output.copy_from_slice(&solved.output);
-        let (forces, rest) = input.split_at(nw);
-        let positions = &rest[..nw];
-        let wheels: Vec<Vec<(usize, f64)>> = positions.iter().enumerate().map(|(i, &x)| self.mesh.rails[i % 2].interpolation(x, 0.0).unwrap_or_default()).collect();
+        let forces = &input[..nw];
         let (rail_u, rest) = output.split_at_mut(nw);
         let (rail_v, rest) = rest.split_at_mut(nw);
         let rest = &mut rest[if self.lateral.is_some() { 2 * nw } else { 0 }..];
         let (track_u, track_v) = rest.split_at_mut(ns);
         let receptance = self.receptance.as_mut().expect("checked by answers_by_receptance");
-        receptance.add_change(&wheels, &solved.input[..nw], forces, &mut self.newmark, &self.supports, rail_u, rail_v, track_u, track_v);
+        receptance.add_change(&solved.wheels, &solved.input[..nw], forces, &mut self.newmark, &self.supports, rail_u, rail_v, track_u, track_v);
         self.solved = Some(solved);
         self.lateral_trial(t, dt, input, output, false)?;
         self.unsolved = Some((t, dt, input.to_vec()));
@@ -468,7 +468,11 @@ impl Solver for SlabTrack {
         self.vertical_trial(t, dt, input, output)?;
         self.lateral_trial(t, dt, input, output, fresh_history)?;
         self.unsolved = None;
-        self.solved = (self.receptance.is_some() && dt != 0.0).then(|| SolvedTrial { dt, input: input.to_vec(), output: output.to_vec() });
+        let nw = self.n_wheels;
+        self.solved = (self.receptance.is_some() && dt != 0.0).then(|| {
+            let wheels = input[nw..2 * nw].iter().enumerate().map(|(i, &x)| self.mesh.rails[i % 2].interpolation(x, 0.0).unwrap_or_default()).collect();
+            SolvedTrial { dt, input: input.to_vec(), output: output.to_vec(), wheels }
+        });
         Ok(())
     }
 

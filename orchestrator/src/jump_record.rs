@@ -79,6 +79,12 @@ pub struct JumpRecord {
     /// simulated passage (0 if none was predicted; see `orchestrator::passage_prediction`).
     pub prediction_error_a_mm: f64,
     pub prediction_error_b_mm: f64,
+    /// The estimated error of the profile's other quantities (the bending angles, the TQIs,
+    /// the largest settlement), in their fields' units, by field name: how far each moves when
+    /// the surface settles by the per-column error estimate more or less
+    /// ([`crate::passage_prediction::quantity_errors`]). Empty if none was predicted.
+    #[serde(default)]
+    pub prediction_errors: BTreeMap<String, f64>,
 }
 
 /// The settlement quantities of a jump record from the surface columns' settlement (m) and its

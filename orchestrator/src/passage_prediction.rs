@@ -13,14 +13,109 @@
 //! increment is computed again on that passage's stresses; the difference, summed over depth
 //! per column and over the predicted steps, is the estimated error of those steps' settlement
 //! (the stresses of the skipped passages lie between the two simulated ones' when they drift,
-//! and scatter about them as much as between those two when they do not). It covers S; the
-//! TQI, which the unilateral contact's voids make jumpy, it does not (the default study with 3
-//! predicted steps after each capped passage: S within 0.4%, TQI within 4.2%).
+//! and scatter about them as much as between those two when they do not): the error of S at A
+//! and B.
+//!
+//! The profile's other quantities (the largest settlement, the bending angles, the TQIs) follow
+//! the settlement through the track's rest on it, voids and all: their estimate is the larger of
+//! how far each moves when the track rests on the surface shifted by the signed per-column
+//! difference of the two stresses' settlement, and by its negative (two more `RestOn` of the
+//! track per simulated passage after predicted steps), and the bound the shift's size gives
+//! ([`settlement_shift`], [`perturbed_settlement`], [`quantity_errors`]). On the default study
+//! with 3 predicted steps per group they hold for S, the largest settlement, the bending angles
+//! and nearly for the TQIs of I_a (1.34% against 1.29% at the last step); the TQI of the total
+//! irregularity, which the voids make jumpy, moves by up to 4.2% against estimates of about 1%
+//! (README "The default study (measured)").
+
+use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 use settlement_node::layerwise::{Cell, Columns};
 use settlement_node::li_selig::{Hardening, LiSelig};
-use tttz_protocol::Cells;
+use tttz_analysis::Surface;
+use tttz_protocol::{Cells, RestReport, SettleReport};
+
+use crate::jump_record::JumpRecord;
+use crate::scenario::StudySettings;
+
+/// The jump record's fields whose prediction error [`quantity_errors`] estimates (S at A and B
+/// have their own, `prediction_error_a_mm` and `_b_mm`).
+pub const ESTIMATED: [&str; 7] = ["max_settlement_mm", "bending_angle_permille", "bending_angle_secant_permille", "tqi_left_mm", "tqi_right_mm", "tqi_settlement_left_mm", "tqi_settlement_right_mm"];
+
+/// A record's value of field `name` (NaN if it has none).
+pub fn quantity(record: &JumpRecord, name: &str) -> f64 {
+    serde_json::to_value(record).ok().and_then(|v| v.get(name).and_then(|x| x.as_f64())).unwrap_or(f64::NAN)
+}
+
+/// The surface of `report` settled by `sign` times the per-column shift `error` (m, signed,
+/// [`settlement_shift`]) more: what the track rests on to estimate the other quantities' error. Only the profile is filled (the
+/// record of it reads the columns, their settlement and its layers).
+pub fn perturbed_settlement(report: &SettleReport, error: &[f64], sign: f64) -> SettleReport {
+    SettleReport {
+        columns: report.columns.clone(),
+        settlement: report.settlement.iter().enumerate().map(|(c, s)| s + sign * error.get(c).copied().unwrap_or(0.0)).collect(),
+        layers: report.layers.clone(),
+        layer_settlement: report.layer_settlement.clone(),
+        ..Default::default()
+    }
+}
+
+/// The estimated error of each [`ESTIMATED`] field of `record` (on `rest`, the surface's
+/// `columns`) from the predicted steps' settlement `shift` (m per column, signed,
+/// [`settlement_shift`]) and the records and rests of the surface shifted by it and by its
+/// negative (`perturbed`): the larger of the field's change on those and the bound the shift's
+/// size gives a change of its pattern's signs, which the shifted surfaces do not try (the TQI
+/// of the total irregularity, whose gradient is the initial irregularity's own pattern, moves
+/// by twice the shifted surfaces' change on the `quick` study):
+/// - the largest settlement: `max |shift|` along the centre line;
+/// - the chord bending angle (the steepest chord of the profile): the steepest chord of the shift;
+/// - the secant bending angle: `(max |shift| + |shift(x0)|) / (x_max - x0)`;
+/// - the TQIs of a rail (standard deviations, Eq. 20): the standard deviation of the rail's change
+///   at rest on the shifted surfaces (`|std(a + b) - std(a)| <= std(b)`), the same for the total
+///   irregularity and for I_a alone.
+pub fn quantity_errors(st: &StudySettings, record: &JumpRecord, rest: &RestReport, columns: &[[f64; 2]], shift: &[f64], perturbed: &[(JumpRecord, RestReport)]) -> BTreeMap<String, f64> {
+    let surface = Surface::new(columns);
+    let xs = surface.xs();
+    let centre: Vec<f64> = xs.iter().map(|&x| surface.at(x, 0.0, &|c| shift.get(c).copied().unwrap_or(0.0))).collect();
+    let largest = centre.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let chord = tttz_analysis::bending_angle(&xs, &centre, st.bending_chord).map_or(0.0, |b| b.angle);
+    let run = record.max_settlement_x_m - st.bending_secant_from;
+    let secant = if run > 0.0 { (largest + tttz_analysis::interpolate(&xs, &centre, st.bending_secant_from).abs()) / run } else { 0.0 };
+    let rail = |r: usize| -> f64 {
+        perturbed
+            .iter()
+            .map(|(_, p)| {
+                let change: Vec<f64> = p.rails[r].iter().zip(&rest.rails[r]).map(|(a, b)| a - b).collect();
+                tttz_analysis::tqi_over(&rest.rail_x, &change, st.tqi_x[0], st.tqi_x[1])
+            })
+            .fold(0.0, f64::max)
+    };
+    let (left, right) = (rail(0), rail(1));
+    let bound = |name: &str| -> f64 {
+        1e3 * match name {
+            "max_settlement_mm" => largest,
+            "bending_angle_permille" => chord,
+            "bending_angle_secant_permille" => secant,
+            "tqi_left_mm" | "tqi_settlement_left_mm" => left,
+            "tqi_right_mm" | "tqi_settlement_right_mm" => right,
+            _ => 0.0,
+        }
+    };
+    ESTIMATED
+        .iter()
+        .map(|&name| {
+            let v = quantity(record, name);
+            let moved = perturbed.iter().map(|(p, _)| (quantity(p, name) - v).abs()).fold(0.0, f64::max);
+            (name.to_string(), moved.max(bound(name)))
+        })
+        .collect()
+}
+
+/// Every estimate within `tolerance` of its quantity's value in `record`: `at_ab`, S at A and B
+/// (m), and `errors`, the other quantities' ([`quantity_errors`]).
+pub fn within_tolerance(record: &JumpRecord, at_ab: [f64; 2], errors: &BTreeMap<String, f64>, tolerance: f64) -> bool {
+    at_ab[0] * 1e3 <= tolerance * record.settlement_a_mm && at_ab[1] * 1e3 <= tolerance * record.settlement_b_mm && errors.iter().all(|(name, e)| *e <= tolerance * quantity(record, name).abs())
+}
 
 /// A jump step whose passage was predicted: N_p before it and its ΔN_k.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -57,6 +152,19 @@ pub fn predictable_after(k: usize, predicted_capped_steps: usize, max_jump_steps
 /// |Δε(next) - Δε(held)|, each cell's model from `models` (per cell) and strain `strain` (for
 /// strain hardening).
 pub fn settlement_error(cells: &Cells, models: &[LiSelig], hardening: Hardening, strain: &[f64], held: &[f64], next: &[f64], steps: &[PredictedStep]) -> Vec<f64> {
+    column_sums(cells, models, hardening, strain, held, next, steps, f64::abs)
+}
+
+/// The same sum with its signs, Σ_steps Σ_cells h (Δε(next) - Δε(held)), m: how the settlement
+/// on the next passage's stresses would differ from the predicted, column by column. The
+/// profile's quantities (the TQI above all, a standard deviation along the track) depend on the
+/// pattern of the signs along the track, which the magnitudes of [`settlement_error`] lose.
+pub fn settlement_shift(cells: &Cells, models: &[LiSelig], hardening: Hardening, strain: &[f64], held: &[f64], next: &[f64], steps: &[PredictedStep]) -> Vec<f64> {
+    column_sums(cells, models, hardening, strain, held, next, steps, |d| d)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn column_sums(cells: &Cells, models: &[LiSelig], hardening: Hardening, strain: &[f64], held: &[f64], next: &[f64], steps: &[PredictedStep], each: impl Fn(f64) -> f64) -> Vec<f64> {
     let list: Vec<Cell> = (0..cells.heights.len()).map(|e| Cell { column: cells.column[e] as usize, height: cells.heights[e], layer: cells.layer[e] as usize }).collect();
     let columns = Columns::new(&list, cells.layers.len());
     let mut difference = vec![0.0; list.len()];
@@ -64,7 +172,7 @@ pub fn settlement_error(cells: &Cells, models: &[LiSelig], hardening: Hardening,
         let (n0, dn) = (s.cycles_before as f64, s.cycles as f64);
         for (e, d) in difference.iter_mut().enumerate() {
             let eps0 = strain.get(e).copied().unwrap_or(0.0);
-            *d += (models[e].increment(hardening, next[e], n0, eps0, dn) - models[e].increment(hardening, held[e], n0, eps0, dn)).abs();
+            *d += each(models[e].increment(hardening, next[e], n0, eps0, dn) - models[e].increment(hardening, held[e], n0, eps0, dn));
         }
     }
     columns.settlement(&difference)
@@ -73,6 +181,39 @@ pub fn settlement_error(cells: &Cells, models: &[LiSelig], hardening: Hardening,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The estimate is the larger of the fields' moves on the shifted surfaces and the shift's
+    /// bounds: a shift rising by 0.1 mm over 10 m of a straight track.
+    #[test]
+    fn the_other_quantities_error_is_the_larger_of_their_move_and_the_shifts_bound() {
+        let st = StudySettings::default();
+        let columns: Vec<[f64; 2]> = (0..=30).map(|i| [i as f64, 0.0]).collect();
+        let shift: Vec<f64> = columns.iter().map(|c| 1e-4 * (c[0] / 10.0).min(1.0)).collect();
+        let rail_x: Vec<f64> = (0..=300).map(|i| 0.1 * i as f64).collect();
+        let flat = RestReport { rail_x: rail_x.clone(), rails: [vec![0.0; 301], vec![0.0; 301]], ..Default::default() };
+        let on = |sign: f64| {
+            let w: Vec<f64> = rail_x.iter().map(|x| sign * 1e-4 * (x / 10.0).min(1.0)).collect();
+            RestReport { rail_x: rail_x.clone(), rails: [w.clone(), w], ..Default::default() }
+        };
+        let record = JumpRecord { tqi_left_mm: 0.50, tqi_right_mm: 0.4, tqi_settlement_left_mm: 0.5, tqi_settlement_right_mm: 0.4, bending_angle_permille: 0.20, bending_angle_secant_permille: 0.1, max_settlement_mm: 3.0, max_settlement_x_m: 13.0, ..Default::default() };
+        let up = JumpRecord { tqi_left_mm: 0.60, bending_angle_permille: 0.2001, ..record.clone() };
+        let down = JumpRecord { tqi_left_mm: 0.47, ..record.clone() };
+        let e = quantity_errors(&st, &record, &flat, &columns, &shift, &[(up, on(1.0)), (down, on(-1.0))]);
+        assert_eq!(e.len(), ESTIMATED.len());
+        assert!((e["tqi_left_mm"] - 0.1).abs() < 1e-12, "the move, larger than the bound: {e:?}");
+        // The rail's change over x = 3-23 m: 0.01 mm a metre to 10 m, then flat.
+        let w: Vec<f64> = rail_x.iter().filter(|&&x| (3.0..=23.0).contains(&x)).map(|x| 1e-1 * (x / 10.0).min(1.0)).collect();
+        let mean = w.iter().sum::<f64>() / w.len() as f64;
+        let std = (w.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / w.len() as f64).sqrt();
+        assert!((e["tqi_right_mm"] - std).abs() < 1e-9 && (e["tqi_settlement_right_mm"] - std).abs() < 1e-9, "{e:?} against {std}");
+        assert!((e["max_settlement_mm"] - 0.1).abs() < 1e-12);
+        assert!((e["bending_angle_permille"] - 0.1 * 5.6 / 10.0 / 5.6).abs() < 1e-12, "the shift's steepest 5.6 m chord: 0.056 mm");
+        assert!((e["bending_angle_secant_permille"] - (0.1 + 0.03) / 10.0).abs() < 1e-12);
+        assert!(!within_tolerance(&record, [0.0; 2], &e, 0.05), "the TQI's 0.1 of 0.50 mm is 20%");
+        assert!(within_tolerance(&record, [0.0; 2], &e, 0.21));
+        let at = JumpRecord { settlement_a_mm: 2.0, settlement_b_mm: 1.0, ..record };
+        assert!(within_tolerance(&at, [0.4e-3, 0.2e-3], &e, 0.21) && !within_tolerance(&at, [0.4e-3, 0.3e-3], &e, 0.21), "S at B: 0.3 of 1.0 mm");
+    }
 
     #[test]
     fn only_capped_steps_that_are_not_the_last_are_predicted() {

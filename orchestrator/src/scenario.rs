@@ -140,8 +140,9 @@ pub struct StudySettings {
     /// predicted ones estimates their error (`prediction_error_a_mm`, `_b_mm` in the jump
     /// records; [`crate::passage_prediction`]).
     pub predicted_capped_steps: usize,
-    /// No more steps are predicted once the estimated error of S at A or B exceeds this
-    /// fraction of it (default 0.01, issue 19's 1%).
+    /// No more steps are predicted once the estimated error of S at A or B, of the largest
+    /// settlement, of a bending angle or of a TQI exceeds this fraction of it (default 0.01,
+    /// issue 19's 1%).
     pub prediction_tolerance: f64,
 }
 
@@ -419,7 +420,7 @@ impl Scenario {
                     return Err(err("study.void_closure_gap", "must be a gap >= 0, m"));
                 }
                 if !(st.prediction_tolerance >= 0.0 && st.prediction_tolerance.is_finite()) {
-                    return Err(err("study.prediction_tolerance", "must be a fraction >= 0 of S at A and B"));
+                    return Err(err("study.prediction_tolerance", "must be a fraction >= 0 of the estimated quantities (S at A and B, the bending angles, the TQIs)"));
                 }
                 if st.max_jump_steps == 0 {
                     return Err(err("study.max_jump_steps", "must be at least 1"));

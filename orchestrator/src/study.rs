@@ -31,7 +31,7 @@ use crate::error::RunError;
 use crate::jump_record::{settlement_fields, JumpRecord};
 use crate::results::write_atomic;
 use crate::multirate::{Graph, Master, WindowReport};
-use crate::passage_prediction::{may_predict, predictable_after, settlement_error, PendingPrediction, PredictedStep};
+use crate::passage_prediction::{may_predict, perturbed_settlement, predictable_after, quantity_errors, within_tolerance as estimate_within, settlement_error, settlement_shift, PendingPrediction, PredictedStep};
 use crate::subsystem::Subsystem;
 use crate::run::{run_passage, PassageHook, RunOptions};
 use crate::scenario::Scenario;
@@ -60,6 +60,13 @@ struct StudyState {
     prediction: Option<PendingPrediction>,
     #[serde(default)]
     prediction_error: [f64; 2],
+    /// The settlement's signed shift per surface column on the simulated passages' stresses,
+    /// summed over the predicted steps so far, m (`passage_prediction::settlement_shift`), and
+    /// the estimated error of the profile's other quantities (`JumpRecord::prediction_errors`).
+    #[serde(default)]
+    prediction_shift: Vec<f64>,
+    #[serde(default)]
+    prediction_errors: BTreeMap<String, f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -78,13 +85,13 @@ pub struct StudySummary {
     pub predicted_steps: usize,
     pub prediction_error_a_mm: f64,
     pub prediction_error_b_mm: f64,
+    pub prediction_errors: BTreeMap<String, f64>,
 }
 
 /// May the next steps be predicted: is the estimated error so far within `tolerance` of S at
-/// A and B after the last step?
+/// A and B and of the profile's other quantities after the last step?
 fn within_tolerance(state: &StudyState, tolerance: f64) -> bool {
-    let Some(last) = state.records.last() else { return true };
-    state.prediction_error[0] * 1e3 <= tolerance * last.settlement_a_mm && state.prediction_error[1] * 1e3 <= tolerance * last.settlement_b_mm
+    state.records.last().is_none_or(|last| estimate_within(last, state.prediction_error, &state.prediction_errors, tolerance))
 }
 
 pub struct StudyOutcome {
@@ -120,6 +127,36 @@ struct StudyHook {
     /// rested, the settlement's checkpoint and their wall time, s.
     predict: Option<(usize, u64, u64)>,
     predicted: Vec<(SettleReport, RestReport, Vec<u8>, f64)>,
+    /// After predicted steps: what this passage estimates their error with, and the estimate.
+    check: Option<PredictionCheck>,
+    estimate: Option<PredictionEstimate>,
+}
+
+/// What the simulated passage after predicted steps needs to estimate their error: the steps,
+/// the stresses they were predicted on (Pa, per cell), the cells' Li-Selig models, and the
+/// per-column shift of the earlier groups (m).
+struct PredictionCheck {
+    pending: PendingPrediction,
+    held: Vec<f64>,
+    cells: tttz_protocol::Cells,
+    models: Vec<settlement_node::li_selig::LiSelig>,
+    hardening: settlement_node::li_selig::Hardening,
+    /// The earlier groups' estimate at A and B and shift per column, m.
+    earlier_ab: [f64; 2],
+    earlier: Vec<f64>,
+    /// The study's settings and the initial rail irregularity (for the TQIs), and the
+    /// tolerance that stops predictions.
+    study: crate::scenario::StudySettings,
+    initial: Option<Irregularity>,
+    tolerance: f64,
+}
+
+/// The estimate of all predicted steps so far, as of this passage: at A and B (m), the shift
+/// per column (m), and the profile's other quantities (`JumpRecord::prediction_errors`).
+struct PredictionEstimate {
+    ab: [f64; 2],
+    shift: Vec<f64>,
+    errors: BTreeMap<String, f64>,
 }
 
 /// Step 5 for one jump step: the track at rest on the settled surface (the track samples it at
@@ -170,6 +207,30 @@ impl PassageHook for StudyHook {
         };
         self.checkpoint = Some(settlement.checkpoint()?);
         let rest = rest_on(graph.track, &report)?;
+        // After predicted steps: their error on this passage's stresses, and no more predicted
+        // steps once it passes the tolerance.
+        if let Some(c) = self.check.take() {
+            if report.columns.len() != c.cells.columns.len() {
+                return Err(unexpected_reply(Role::Settlement, "the soil's surface columns"));
+            }
+            let group = settlement_error(&c.cells, &c.models, c.hardening, &report.strain, &c.held, &report.stress, &c.pending.steps);
+            let surface = Surface::new(&report.columns);
+            let ab = [0, 1].map(|i| c.earlier_ab[i] + surface.at([c.study.point_a, c.study.point_b][i], 0.0, &|col| group[col]));
+            let shift = settlement_shift(&c.cells, &c.models, c.hardening, &report.strain, &c.held, &report.stress, &c.pending.steps);
+            let shift: Vec<f64> = shift.iter().enumerate().map(|(i, s)| s + c.earlier.get(i).copied().unwrap_or(0.0)).collect();
+            let record = profile_record(&c.study, &report, &rest, c.initial.as_ref());
+            let mut perturbed = Vec::with_capacity(2);
+            for sign in [1.0, -1.0] {
+                let surface = perturbed_settlement(&report, &shift, sign);
+                let rest = rest_on(graph.track, &surface)?;
+                perturbed.push((profile_record(&c.study, &surface, &rest, c.initial.as_ref()), rest));
+            }
+            let errors = quantity_errors(&c.study, &record, &rest, &report.columns, &shift, &perturbed);
+            if !estimate_within(&record, ab, &errors, c.tolerance) {
+                self.predict = None;
+            }
+            self.estimate = Some(PredictionEstimate { ab, shift, errors });
+        }
         let mut last = (report.cycles, report.threshold_exceeded, report.total_cycles);
         self.settled = Some(report);
         self.rested = Some(rest);
@@ -280,7 +341,7 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
     } else {
         let path = dir.join("scenario.toml");
         std::fs::write(&path, &scenario.text).map_err(|e| fail(RunError::io(&path, e)))?;
-        StudyState { version: STATE_VERSION, next_step: 1, total_cycles: 0, done: false, settlement_checkpoint: None, irregularity: None, voids: vec![], records: vec![], prediction: None, prediction_error: [0.0; 2] }
+        StudyState { version: STATE_VERSION, next_step: 1, total_cycles: 0, done: false, settlement_checkpoint: None, irregularity: None, voids: vec![], records: vec![], prediction: None, prediction_error: [0.0; 2], prediction_shift: vec![], prediction_errors: BTreeMap::new() }
     };
     // N_T for the progress bar (the Li-Selig node's; another settlement model's study shows
     // the paper's).
@@ -318,6 +379,7 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
             predicted_steps: state.records.iter().filter(|r| r.predicted).count(),
             prediction_error_a_mm: state.records.last().map_or(0.0, |r| r.prediction_error_a_mm),
             prediction_error_b_mm: state.records.last().map_or(0.0, |r| r.prediction_error_b_mm),
+            prediction_errors: state.records.last().map_or_else(BTreeMap::new, |r| r.prediction_errors.clone()),
         };
         write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary).expect("serialises").as_bytes())?;
         Ok(summary)
@@ -342,6 +404,36 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
             let irregularity = state.irregularity.as_ref().map(|p| dir.join(p));
             let mut sc = passage_scenario(scenario, irregularity.as_deref(), &state.voids, &dir.join(SOIL_SETUP))?;
             sc.jacobian_cache = Some(dir.join(JACOBIAN_CACHE));
+            // The passage after predicted steps estimates their error on its stresses.
+            let check = match &state.prediction {
+                Some(pending) => {
+                    if cells.is_none() {
+                        cells = Some(crate::soil_mesh::cells_of(scenario)?);
+                    }
+                    let cells = cells.as_ref().expect("just set");
+                    let models = crate::calibrate::replay::models_of(scenario, cells)?;
+                    let path = dir.join("settlement").join(format!("step-{:03}-elements.csv", pending.from_step));
+                    let (header, rows) = crate::report::read_csv(&path)?;
+                    let col = header.iter().position(|h| h == "deviator_stress_pa").ok_or_else(|| RunError::malformed(&path, "no deviator_stress_pa column"))?;
+                    let held: Vec<f64> = rows.iter().map(|r| r[col]).collect();
+                    if held.len() != cells.heights.len() {
+                        return Err(RunError::malformed(&path, format!("{} elements; the soil has {}", held.len(), cells.heights.len())));
+                    }
+                    Some(PredictionCheck {
+                        pending: pending.clone(),
+                        held,
+                        cells: cells.clone(),
+                        models: models.per_element,
+                        hardening: models.section.hardening,
+                        earlier_ab: state.prediction_error,
+                        earlier: state.prediction_shift.clone(),
+                        study: scenario.study.clone(),
+                        initial: initial.as_ref().and_then(|i| i.clone()),
+                        tolerance: scenario.study.prediction_tolerance,
+                    })
+                }
+                None => None,
+            };
             let mut hook = StudyHook {
                 restore: match &state.settlement_checkpoint {
                     Some(p) => Some(std::fs::read(dir.join(p)).map_err(|e| RunError::io(dir.join(p), e))?),
@@ -356,6 +448,8 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
                 rested: None,
                 predict: predict.filter(|_| within_tolerance(&state, scenario.study.prediction_tolerance)).map(|(cap, total)| (predictable_after(k, scenario.study.predicted_capped_steps, scenario.study.max_jump_steps), cap, total)),
                 predicted: vec![],
+                check,
+                estimate: None,
             };
             let options = RunOptions { out_dir: Some(dir.join("passages").join(format!("step-{k:03}"))), progress, multi: multi.clone() };
             let outcome = run_passage(&sc, &options, Some(&mut hook)).map_err(|(e, _)| e)?;
@@ -367,25 +461,12 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
                 initial = Some(initial_irregularity(scenario, x0, x1));
             }
             let initial = initial.as_ref().and_then(|i| i.as_ref());
-            // The simulated step estimates the error of the steps predicted before it.
-            if let Some(pending) = state.prediction.take() {
-                if cells.is_none() {
-                    cells = Some(crate::soil_mesh::cells_of(scenario)?);
-                }
-                let cells = cells.as_ref().expect("just set");
-                let models = crate::calibrate::replay::models_of(scenario, cells)?;
-                let path = dir.join("settlement").join(format!("step-{:03}-elements.csv", pending.from_step));
-                let (header, rows) = crate::report::read_csv(&path)?;
-                let col = header.iter().position(|h| h == "deviator_stress_pa").ok_or_else(|| RunError::malformed(&path, "no deviator_stress_pa column"))?;
-                let held: Vec<f64> = rows.iter().map(|r| r[col]).collect();
-                if held.len() != report.stress.len() {
-                    return Err(RunError::malformed(&path, format!("{} elements; the passage has {}", held.len(), report.stress.len())));
-                }
-                let per_column = settlement_error(cells, &models.per_element, models.section.hardening, &report.strain, &held, &report.stress, &pending.steps);
-                let surface = Surface::new(&report.columns);
-                for (e, x) in state.prediction_error.iter_mut().zip([scenario.study.point_a, scenario.study.point_b]) {
-                    *e += surface.at(x, 0.0, &|c| per_column[c]);
-                }
+            // The simulated step estimated the error of the steps predicted before it.
+            if state.prediction.take().is_some() {
+                let estimate = hook.estimate.take().ok_or_else(|| unexpected_reply(Role::Track, "the rests of the prediction's estimate"))?;
+                state.prediction_error = estimate.ab;
+                state.prediction_shift = estimate.shift;
+                state.prediction_errors = estimate.errors;
             }
             let predicted = std::mem::take(&mut hook.predicted);
             let predicted_seconds: f64 = predicted.iter().map(|p| p.3).sum();
@@ -415,6 +496,7 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
                 let k = record.step;
                 record.prediction_error_a_mm = state.prediction_error[0] * 1e3;
                 record.prediction_error_b_mm = state.prediction_error[1] * 1e3;
+                record.prediction_errors = state.prediction_errors.clone();
                 write_profiles(&dir, k, &report, &rest, initial)?;
                 let ckpt = format!("state/settlement-{k:03}.bin");
                 write_atomic(&dir.join(&ckpt), &checkpoint)?;
@@ -468,8 +550,9 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
     }
 }
 
-fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &RestReport, initial: Option<&Irregularity>, outcome: &crate::run::RunOutcome, started: Instant) -> Result<JumpRecord, RunError> {
-    let st = &scenario.study;
+/// The profile's part of a jump record: the settlement's quantities, the TQIs and the voids of
+/// the track at rest on it.
+fn profile_record(st: &crate::scenario::StudySettings, report: &SettleReport, rest: &RestReport, initial: Option<&Irregularity>) -> JumpRecord {
     // TQI of the total irregularity after this step.
     let tqi = |r: usize| {
         let total: Vec<f64> = rest.rail_x.iter().zip(&rest.rails[r]).map(|(&x, &w)| 1e3 * (w + initial.map_or(0.0, |i| i.at(r, x)))).collect();
@@ -479,6 +562,24 @@ fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &Rest
         let w: Vec<f64> = rest.rails[r].iter().map(|w| 1e3 * w).collect();
         tttz_analysis::tqi_over(&rest.rail_x, &w, st.tqi_x[0], st.tqi_x[1])
     };
+    let mut record = JumpRecord {
+        tqi_left_mm: tqi(0),
+        tqi_right_mm: tqi(1),
+        tqi_settlement_left_mm: tqi_settlement(0),
+        tqi_settlement_right_mm: tqi_settlement(1),
+        voids: rest.gaps.iter().filter(|&&g| g > 0.0).count(),
+        max_gap_mm: rest.gaps.iter().cloned().fold(0.0, f64::max) * 1e3,
+        open_voids: rest.gaps.iter().filter(|&&g| g > st.void_closure_gap).count(),
+        newton_iterations: rest.newton_iterations,
+        ..Default::default()
+    };
+    settlement_fields(st, &report.columns, &report.settlement, &report.layers, &report.layer_settlement, &mut record);
+    record
+}
+
+fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &RestReport, initial: Option<&Irregularity>, outcome: &crate::run::RunOutcome, started: Instant) -> Result<JumpRecord, RunError> {
+    let st = &scenario.study;
+    let profile = profile_record(st, report, rest, initial);
     let records = &outcome.records;
     let body: Vec<&tttz_protocol::Series> = series(records, Role::Vehicle).filter(|s| s.name.ends_with("_body_acc")).collect();
     let lateral: Vec<&tttz_protocol::Series> = series(records, Role::Vehicle).filter(|s| s.name.ends_with("_body_lateral_acc")).collect();
@@ -488,20 +589,12 @@ fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &Rest
     let sperling = |s: &[&tttz_protocol::Series], d: tttz_analysis::Direction| -> Vec<f64> { s.iter().map(|s| if dt_v > 0.0 { tttz_analysis::sperling_index(&s.values, dt_v, d) } else { 0.0 }).collect() };
     let max_of = |suffix: &str| series(records, Role::Vehicle).filter(|s| s.name.ends_with(suffix)).map(|s| tttz_analysis::max_abs(&s.values)).fold(0.0, f64::max);
     let summary = &outcome.summary;
-    let mut record = JumpRecord {
+    let record = JumpRecord {
         step: k,
         cycles: report.cycles,
         total_cycles: report.total_cycles,
         threshold_exceeded: report.threshold_exceeded,
         max_increment_mm: report.max_increment * 1e3,
-        tqi_left_mm: tqi(0),
-        tqi_right_mm: tqi(1),
-        tqi_settlement_left_mm: tqi_settlement(0),
-        tqi_settlement_right_mm: tqi_settlement(1),
-        voids: rest.gaps.iter().filter(|&&g| g > 0.0).count(),
-        max_gap_mm: rest.gaps.iter().cloned().fold(0.0, f64::max) * 1e3,
-        open_voids: rest.gaps.iter().filter(|&&g| g > st.void_closure_gap).count(),
-        newton_iterations: rest.newton_iterations,
         car_body_max_acc_g: car_max.iter().map(|a| a / g).collect(),
         car_body_max_acc_m_s2: car_max,
         sperling_vertical: sperling(&body, tttz_analysis::Direction::Vertical),
@@ -533,9 +626,8 @@ fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &Rest
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect(),
-        ..Default::default()
+        ..profile
     };
-    settlement_fields(st, &report.columns, &report.settlement, &report.layers, &report.layer_settlement, &mut record);
     Ok(record)
 }
 
@@ -633,7 +725,7 @@ mod tests {
     #[test]
     fn predictions_stop_once_their_estimated_error_passes_the_tolerance() {
         let record = JumpRecord { settlement_a_mm: 2.0, settlement_b_mm: 1.0, ..Default::default() };
-        let mut state = StudyState { version: STATE_VERSION, next_step: 2, total_cycles: 0, done: false, settlement_checkpoint: None, irregularity: None, voids: vec![], records: vec![], prediction: None, prediction_error: [0.0; 2] };
+        let mut state = StudyState { version: STATE_VERSION, next_step: 2, total_cycles: 0, done: false, settlement_checkpoint: None, irregularity: None, voids: vec![], records: vec![], prediction: None, prediction_error: [0.0; 2], prediction_shift: vec![], prediction_errors: BTreeMap::new() };
         assert!(within_tolerance(&state, 0.0), "nothing predicted yet");
         state.records.push(record);
         state.prediction_error = [0.015e-3, 0.009e-3];

@@ -253,17 +253,21 @@ fn issue4_resumed_study_gives_the_same_results_as_an_uninterrupted_one() {
 /// Issue 19: predicted passages. The quick study with its jump steps at a cap of 500 cycles
 /// from step 5 on, once simulating every passage (`[study] predicted_capped_steps = 0`) and once
 /// predicting up to two steps after each simulated capped one (`= 2`): the same cycles at every step,
-/// fewer passages, the last step simulated, and S at A and B within the error the simulated
-/// passages estimate for the predicted steps before them (and within 1%).
+/// fewer passages, the last step simulated, and S at A and B, the largest settlement, the bending
+/// angles and the TQIs within the error the simulated passages estimate for the predicted steps
+/// before them (S within 1%). A third study with a tolerance far below those estimates
+/// (`prediction_tolerance = 1e-9`) predicts the first group only: the passage that estimates it
+/// stops the predictions at once.
 #[test]
 fn issue19_predicted_capped_passages_stay_within_their_error_estimate() {
     let scratch = Scratch::new("issue19-predicted");
     let capped = QUICK.replace("max_cycles_per_step = 40000 ", "max_cycles_per_step = 500 ").replace("total_cycles = 100000 ", "total_cycles = 3000 ");
     let predicted = capped.replace("[study]\n", "[study]\npredicted_capped_steps = 2\n");
+    let strict = capped.replace("[study]\n", "[study]\npredicted_capped_steps = 2\nprediction_tolerance = 1e-9\n");
     let capped = capped.replace("[study]\n", "[study]\npredicted_capped_steps = 0\n");
     assert_ne!(predicted, capped);
     let mut outs = Vec::new();
-    for (name, text) in [("every", &capped), ("predicted", &predicted)] {
+    for (name, text) in [("every", &capped), ("predicted", &predicted), ("strict", &strict)] {
         let out = scratch.dir.join(name);
         let f = start(&scratch.write(&format!("{name}.toml"), text), &out, &[]).finish(Duration::from_secs(1200));
         assert_eq!(f.code, Some(0), "{}\n{}", f.stdout, f.stderr);
@@ -284,10 +288,28 @@ fn issue19_predicted_capped_passages_stay_within_their_error_estimate() {
         println!("{:>3} {:>6} {:>5}  {:.5} / {:.5} ({:.1e})  {:.5} / {:.5} ({:.1e})", i + 1, b["total_cycles"], flags[i], num(a, "settlement_a_mm"), num(b, "settlement_a_mm"), ea, num(a, "settlement_b_mm"), num(b, "settlement_b_mm"), eb);
         assert!(da <= ea + 1e-9 && db <= eb + 1e-9, "step {}: S moved by {da:.2e} / {db:.2e} mm, estimated {ea:.2e} / {eb:.2e}", i + 1);
         assert!(da <= 0.01 * num(a, "settlement_a_mm") && db <= 0.01 * num(a, "settlement_b_mm"));
+        // The profile's other quantities (TQIs, bending angles, largest settlement) within theirs.
+        let later = pred[i..].iter().find(|r| r["predicted"] != true).expect("the last step is simulated");
+        let errors = later["prediction_errors"].as_object().expect("a map");
+        for key in ["max_settlement_mm", "bending_angle_permille", "bending_angle_secant_permille", "tqi_left_mm", "tqi_right_mm", "tqi_settlement_left_mm", "tqi_settlement_right_mm"] {
+            let d = (num(a, key) - num(b, key)).abs();
+            let e = errors.get(key).and_then(|v| v.as_f64()).unwrap_or(0.0);
+            println!("      {key}: {:.5} / {:.5} (estimate {e:.1e})", num(a, key), num(b, key));
+            assert!(d <= e + 1e-9, "step {}: {key} moved by {d:.2e}, estimated {e:.2e}", i + 1);
+        }
     }
     // Steps 1-4 run below the cap, 5 at it: 6 and 7 predicted, 8 simulated, 9 predicted, 10 (the last) simulated.
     let expected: Vec<bool> = (1..=every.len()).map(|k| [6, 7, 9].contains(&k)).collect();
     assert_eq!(flags, expected);
     let passages = std::fs::read_dir(outs[1].join("passages")).unwrap().count();
     assert_eq!(passages, every.len() - 3, "a passage folder per simulated step");
+    // The strict tolerance: 6 and 7 predicted (nothing estimated yet), 8 estimates them beyond it,
+    // so 9 is simulated.
+    let strict = records(&outs[2]);
+    let flags: Vec<bool> = strict.iter().map(|r| r["predicted"] == true).collect();
+    assert_eq!(flags, (1..=every.len()).map(|k| [6, 7].contains(&k)).collect::<Vec<bool>>());
+    assert!(num(&strict[7], "prediction_error_a_mm") > 0.0);
+    for (a, b) in every.iter().zip(&strict).skip(8) {
+        assert_eq!(a["total_cycles"], b["total_cycles"]);
+    }
 }

@@ -48,8 +48,8 @@ pub fn quantity(record: &JumpRecord, name: &str) -> f64 {
 }
 
 /// The surface of `report` settled by `sign` times the per-column shift `error` (m, signed,
-/// [`settlement_shift`]) more: what the track rests on to estimate the other quantities' error. Only the profile is filled (the
-/// record of it reads the columns, their settlement and its layers).
+/// [`settlement_shift`]) more: what the track rests on to estimate the other quantities' error.
+/// Only the profile is filled (its record reads the columns, their settlement and its layers).
 pub fn perturbed_settlement(report: &SettleReport, error: &[f64], sign: f64) -> SettleReport {
     SettleReport {
         columns: report.columns.clone(),
@@ -66,7 +66,8 @@ pub fn perturbed_settlement(report: &SettleReport, error: &[f64], sign: f64) -> 
 /// negative (`perturbed`): the larger of the field's change on those and the bound the shift's
 /// size gives a change of its pattern's signs, which the shifted surfaces do not try (the TQI
 /// of the total irregularity, whose gradient is the initial irregularity's own pattern, moves
-/// by twice the shifted surfaces' change on the `quick` study):
+/// by twice the shifted surfaces' change on the `quick` study; on the default study it still
+/// moves by more than the bound where voids open or close that the shifted surfaces keep):
 /// - the largest settlement: `max |shift|` along the centre line;
 /// - the chord bending angle (the steepest chord of the profile): the steepest chord of the shift;
 /// - the secant bending angle: `(max |shift| + |shift(x0)|) / (x_max - x0)`;

@@ -21,7 +21,7 @@
 //! how far each moves when the track rests on the surface shifted by the signed per-column
 //! difference of the two stresses' settlement, and by its negative (two more `RestOn` of the
 //! track per simulated passage after predicted steps), and the bound the shift's size gives
-//! ([`settlement_shift`], [`perturbed_settlement`], [`quantity_errors`]). On the default study
+//! ([`group_difference`], [`perturbed_settlement`], [`quantity_errors`]). On the default study
 //! with 3 predicted steps per group they hold for S, the largest settlement, the bending angles
 //! and nearly for the TQIs of I_a (1.34% against 1.29% at the last step); the TQI of the total
 //! irregularity, which the voids make jumpy, moves by up to 4.2% against estimates of about 1%
@@ -38,17 +38,25 @@ use tttz_protocol::{Cells, RestReport, SettleReport};
 use crate::jump_record::JumpRecord;
 use crate::scenario::StudySettings;
 
-/// The jump record's fields whose prediction error [`quantity_errors`] estimates (S at A and B
-/// have their own, `prediction_error_a_mm` and `_b_mm`).
-pub const ESTIMATED: [&str; 7] = ["max_settlement_mm", "bending_angle_permille", "bending_angle_secant_permille", "tqi_left_mm", "tqi_right_mm", "tqi_settlement_left_mm", "tqi_settlement_right_mm"];
+/// The jump record's fields whose prediction error [`quantity_errors`] estimates, by their
+/// names in the record (S at A and B have their own, `prediction_error_a_mm` and `_b_mm`).
+pub const ESTIMATED: [(&str, fn(&JumpRecord) -> f64); 7] = [
+    ("max_settlement_mm", |r| r.max_settlement_mm),
+    ("bending_angle_permille", |r| r.bending_angle_permille),
+    ("bending_angle_secant_permille", |r| r.bending_angle_secant_permille),
+    ("tqi_left_mm", |r| r.tqi_left_mm),
+    ("tqi_right_mm", |r| r.tqi_right_mm),
+    ("tqi_settlement_left_mm", |r| r.tqi_settlement_left_mm),
+    ("tqi_settlement_right_mm", |r| r.tqi_settlement_right_mm),
+];
 
-/// A record's value of field `name` (NaN if it has none).
-pub fn quantity(record: &JumpRecord, name: &str) -> f64 {
-    serde_json::to_value(record).ok().and_then(|v| v.get(name).and_then(|x| x.as_f64())).unwrap_or(f64::NAN)
+/// A record's value of the [`ESTIMATED`] field `name` (NaN for another name).
+fn quantity(record: &JumpRecord, name: &str) -> f64 {
+    ESTIMATED.iter().find(|(n, _)| *n == name).map_or(f64::NAN, |(_, field)| field(record))
 }
 
 /// The surface of `report` settled by `sign` times the per-column shift `error` (m, signed,
-/// [`settlement_shift`]) more: what the track rests on to estimate the other quantities' error.
+/// [`GroupDifference::shift`]) more: what the track rests on to estimate the other quantities' error.
 /// Only the profile is filled (its record reads the columns, their settlement and its layers).
 pub fn perturbed_settlement(report: &SettleReport, error: &[f64], sign: f64) -> SettleReport {
     SettleReport {
@@ -62,7 +70,7 @@ pub fn perturbed_settlement(report: &SettleReport, error: &[f64], sign: f64) -> 
 
 /// The estimated error of each [`ESTIMATED`] field of `record` (on `rest`, the surface's
 /// `columns`) from the predicted steps' settlement `shift` (m per column, signed,
-/// [`settlement_shift`]) and the records and rests of the surface shifted by it and by its
+/// [`GroupDifference::shift`]) and the records and rests of the surface shifted by it and by its
 /// negative (`perturbed`): the larger of the field's change on those and the bound the shift's
 /// size gives a change of its pattern's signs, which the shifted surfaces do not try (the TQI
 /// of the total irregularity, whose gradient is the initial irregularity's own pattern, moves
@@ -104,9 +112,9 @@ pub fn quantity_errors(st: &StudySettings, record: &JumpRecord, rest: &RestRepor
     };
     ESTIMATED
         .iter()
-        .map(|&name| {
-            let v = quantity(record, name);
-            let moved = perturbed.iter().map(|(p, _)| (quantity(p, name) - v).abs()).fold(0.0, f64::max);
+        .map(|&(name, field)| {
+            let v = field(record);
+            let moved = perturbed.iter().map(|(p, _)| (field(p) - v).abs()).fold(0.0, f64::max);
             (name.to_string(), moved.max(bound(name)))
         })
         .collect()
@@ -148,35 +156,35 @@ pub fn predictable_after(k: usize, predicted_capped_steps: usize, max_jump_steps
     predicted_capped_steps.min(max_jump_steps.saturating_sub(k + 1))
 }
 
-/// Per surface column, the estimated settlement error (m) of `steps` predicted on `held`
-/// stresses (Pa, per cell) when the passage after them has `next` stresses: Σ_steps Σ_cells h
-/// |Δε(next) - Δε(held)|, each cell's model from `models` (per cell) and strain `strain` (for
-/// strain hardening).
-pub fn settlement_error(cells: &Cells, models: &[LiSelig], hardening: Hardening, strain: &[f64], held: &[f64], next: &[f64], steps: &[PredictedStep]) -> Vec<f64> {
-    column_sums(cells, models, hardening, strain, held, next, steps, f64::abs)
+/// What the predicted steps' settlement would be on the next passage's stresses, per surface
+/// column, m: [`group_difference`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroupDifference {
+    /// The estimated error: Σ_steps Σ_cells h |Δε(next) - Δε(held)|.
+    pub error: Vec<f64>,
+    /// The same sum with its signs, Σ_steps Σ_cells h (Δε(next) - Δε(held)): how the settlement
+    /// would differ, column by column. The profile's quantities (the TQI above all, a standard
+    /// deviation along the track) depend on the pattern of the signs, which `error` loses.
+    pub shift: Vec<f64>,
 }
 
-/// The same sum with its signs, Σ_steps Σ_cells h (Δε(next) - Δε(held)), m: how the settlement
-/// on the next passage's stresses would differ from the predicted, column by column. The
-/// profile's quantities (the TQI above all, a standard deviation along the track) depend on the
-/// pattern of the signs along the track, which the magnitudes of [`settlement_error`] lose.
-pub fn settlement_shift(cells: &Cells, models: &[LiSelig], hardening: Hardening, strain: &[f64], held: &[f64], next: &[f64], steps: &[PredictedStep]) -> Vec<f64> {
-    column_sums(cells, models, hardening, strain, held, next, steps, |d| d)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn column_sums(cells: &Cells, models: &[LiSelig], hardening: Hardening, strain: &[f64], held: &[f64], next: &[f64], steps: &[PredictedStep], each: impl Fn(f64) -> f64) -> Vec<f64> {
+/// The difference of `steps` predicted on `held` stresses (Pa, per cell) when the passage after
+/// them has `next` stresses, each cell's model from `models` (per cell) and strain `strain`
+/// (for strain hardening); each cell's increments computed once for both sums.
+pub fn group_difference(cells: &Cells, models: &[LiSelig], hardening: Hardening, strain: &[f64], held: &[f64], next: &[f64], steps: &[PredictedStep]) -> GroupDifference {
     let list: Vec<Cell> = (0..cells.heights.len()).map(|e| Cell { column: cells.column[e] as usize, height: cells.heights[e], layer: cells.layer[e] as usize }).collect();
     let columns = Columns::new(&list, cells.layers.len());
-    let mut difference = vec![0.0; list.len()];
+    let (mut magnitude, mut signed) = (vec![0.0; list.len()], vec![0.0; list.len()]);
     for s in steps {
         let (n0, dn) = (s.cycles_before as f64, s.cycles as f64);
-        for (e, d) in difference.iter_mut().enumerate() {
+        for e in 0..list.len() {
             let eps0 = strain.get(e).copied().unwrap_or(0.0);
-            *d += each(models[e].increment(hardening, next[e], n0, eps0, dn) - models[e].increment(hardening, held[e], n0, eps0, dn));
+            let d = models[e].increment(hardening, next[e], n0, eps0, dn) - models[e].increment(hardening, held[e], n0, eps0, dn);
+            magnitude[e] += d.abs();
+            signed[e] += d;
         }
     }
-    columns.settlement(&difference)
+    GroupDifference { error: columns.settlement(&magnitude), shift: columns.settlement(&signed) }
 }
 
 #[cfg(test)]
@@ -235,8 +243,12 @@ mod tests {
         let cells = Cells { heights: vec![2.0], layer: vec![0], layers: vec!["body".into()], column: vec![0], columns: vec![[0.0, 0.0]], ..Default::default() };
         let m = LiSelig { a_percent: 0.85, b: 0.14, m: 1.16, static_strength: 200e3 };
         let steps = [PredictedStep { cycles_before: 1_000, cycles: 500 }, PredictedStep { cycles_before: 1_500, cycles: 500 }];
-        let e = settlement_error(&cells, &[m], Hardening::Time, &[0.0], &[10e3], &[11e3], &steps);
         let growth = |s: f64| 0.0085 * (s / 200e3).powf(1.16) * (2_000f64.powf(0.14) - 1_000f64.powf(0.14));
-        assert!((e[0] - 2.0 * (growth(11e3) - growth(10e3))).abs() < 1e-15, "{e:?}");
+        let up = group_difference(&cells, &[m], Hardening::Time, &[0.0], &[10e3], &[11e3], &steps);
+        assert!((up.error[0] - 2.0 * (growth(11e3) - growth(10e3))).abs() < 1e-15, "{up:?}");
+        assert_eq!(up.shift, up.error, "one cell whose stress rose: the same sum");
+        let down = group_difference(&cells, &[m], Hardening::Time, &[0.0], &[11e3], &[10e3], &steps);
+        assert_eq!(down.error, up.error);
+        assert_eq!(down.shift[0], -up.shift[0], "the shift keeps the sign");
     }
 }

@@ -31,7 +31,7 @@ use crate::error::RunError;
 use crate::jump_record::{settlement_fields, JumpRecord};
 use crate::results::write_atomic;
 use crate::multirate::{Graph, Master, WindowReport};
-use crate::passage_prediction::{may_predict, perturbed_settlement, predictable_after, quantity_errors, within_tolerance as estimate_within, settlement_error, settlement_shift, PendingPrediction, PredictedStep};
+use crate::passage_prediction::{group_difference, may_predict, perturbed_settlement, predictable_after, quantity_errors, within_tolerance as estimate_within, PendingPrediction, PredictedStep};
 use crate::subsystem::Subsystem;
 use crate::run::{run_passage, PassageHook, RunOptions};
 use crate::scenario::Scenario;
@@ -61,7 +61,7 @@ struct StudyState {
     #[serde(default)]
     prediction_error: [f64; 2],
     /// The settlement's signed shift per surface column on the simulated passages' stresses,
-    /// summed over the predicted steps so far, m (`passage_prediction::settlement_shift`), and
+    /// summed over the predicted steps so far, m (`passage_prediction::GroupDifference::shift`), and
     /// the estimated error of the profile's other quantities (`JumpRecord::prediction_errors`).
     #[serde(default)]
     prediction_shift: Vec<f64>,
@@ -113,7 +113,7 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
 }
 
 /// The study's part in one passage.
-struct StudyHook {
+struct StudyHook<'a> {
     restore: Option<Vec<u8>>,
     times: Vec<f64>,
     wheelset_x: Vec<f64>,
@@ -128,27 +128,26 @@ struct StudyHook {
     predict: Option<(usize, u64, u64)>,
     predicted: Vec<(SettleReport, RestReport, Vec<u8>, f64)>,
     /// After predicted steps: what this passage estimates their error with, and the estimate.
-    check: Option<PredictionCheck>,
+    check: Option<PredictionCheck<'a>>,
     estimate: Option<PredictionEstimate>,
 }
 
 /// What the simulated passage after predicted steps needs to estimate their error: the steps,
 /// the stresses they were predicted on (Pa, per cell), the cells' Li-Selig models, and the
 /// per-column shift of the earlier groups (m).
-struct PredictionCheck {
+struct PredictionCheck<'a> {
     pending: PendingPrediction,
     held: Vec<f64>,
-    cells: tttz_protocol::Cells,
+    cells: &'a tttz_protocol::Cells,
     models: Vec<settlement_node::li_selig::LiSelig>,
     hardening: settlement_node::li_selig::Hardening,
     /// The earlier groups' estimate at A and B and shift per column, m.
     earlier_ab: [f64; 2],
     earlier: Vec<f64>,
-    /// The study's settings and the initial rail irregularity (for the TQIs), and the
-    /// tolerance that stops predictions.
-    study: crate::scenario::StudySettings,
-    initial: Option<Irregularity>,
-    tolerance: f64,
+    /// The study's settings (with the tolerance that stops predictions) and the initial rail
+    /// irregularity (for the TQIs).
+    study: &'a crate::scenario::StudySettings,
+    initial: Option<&'a Irregularity>,
 }
 
 /// The estimate of all predicted steps so far, as of this passage: at A and B (m), the shift
@@ -169,7 +168,7 @@ fn rest_on(track: &mut dyn Subsystem, report: &SettleReport) -> Result<RestRepor
     Ok(rest)
 }
 
-impl PassageHook for StudyHook {
+impl PassageHook for StudyHook<'_> {
     fn before(&mut self, graph: &mut Graph, master: &Master) -> Result<(), RunError> {
         let mut offset = 0;
         for p in master.contact_ports() {
@@ -210,23 +209,22 @@ impl PassageHook for StudyHook {
         // After predicted steps: their error on this passage's stresses, and no more predicted
         // steps once it passes the tolerance.
         if let Some(c) = self.check.take() {
-            if report.columns.len() != c.cells.columns.len() {
-                return Err(unexpected_reply(Role::Settlement, "the soil's surface columns"));
+            if report.columns.len() != c.cells.columns.len() || report.stress.len() != c.cells.heights.len() {
+                return Err(unexpected_reply(Role::Settlement, "the soil's surface columns and cells"));
             }
-            let group = settlement_error(&c.cells, &c.models, c.hardening, &report.strain, &c.held, &report.stress, &c.pending.steps);
+            let group = group_difference(c.cells, &c.models, c.hardening, &report.strain, &c.held, &report.stress, &c.pending.steps);
             let surface = Surface::new(&report.columns);
-            let ab = [0, 1].map(|i| c.earlier_ab[i] + surface.at([c.study.point_a, c.study.point_b][i], 0.0, &|col| group[col]));
-            let shift = settlement_shift(&c.cells, &c.models, c.hardening, &report.strain, &c.held, &report.stress, &c.pending.steps);
-            let shift: Vec<f64> = shift.iter().enumerate().map(|(i, s)| s + c.earlier.get(i).copied().unwrap_or(0.0)).collect();
-            let record = profile_record(&c.study, &report, &rest, c.initial.as_ref());
+            let ab = [0, 1].map(|i| c.earlier_ab[i] + surface.at([c.study.point_a, c.study.point_b][i], 0.0, &|col| group.error[col]));
+            let shift: Vec<f64> = group.shift.iter().enumerate().map(|(i, s)| s + c.earlier.get(i).copied().unwrap_or(0.0)).collect();
+            let record = profile_record(c.study, &report, &rest, c.initial);
             let mut perturbed = Vec::with_capacity(2);
             for sign in [1.0, -1.0] {
                 let surface = perturbed_settlement(&report, &shift, sign);
                 let rest = rest_on(graph.track, &surface)?;
-                perturbed.push((profile_record(&c.study, &surface, &rest, c.initial.as_ref()), rest));
+                perturbed.push((profile_record(c.study, &surface, &rest, c.initial), rest));
             }
-            let errors = quantity_errors(&c.study, &record, &rest, &report.columns, &shift, &perturbed);
-            if !estimate_within(&record, ab, &errors, c.tolerance) {
+            let errors = quantity_errors(c.study, &record, &rest, &report.columns, &shift, &perturbed);
+            if !estimate_within(&record, ab, &errors, c.study.prediction_tolerance) {
                 self.predict = None;
             }
             self.estimate = Some(PredictionEstimate { ab, shift, errors });
@@ -422,14 +420,13 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
                     Some(PredictionCheck {
                         pending: pending.clone(),
                         held,
-                        cells: cells.clone(),
+                        cells,
                         models: models.per_element,
                         hardening: models.section.hardening,
                         earlier_ab: state.prediction_error,
                         earlier: state.prediction_shift.clone(),
-                        study: scenario.study.clone(),
-                        initial: initial.as_ref().and_then(|i| i.clone()),
-                        tolerance: scenario.study.prediction_tolerance,
+                        study: &scenario.study,
+                        initial: initial.as_ref().and_then(|i| i.as_ref()),
                     })
                 }
                 None => None,
@@ -453,6 +450,7 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
             };
             let options = RunOptions { out_dir: Some(dir.join("passages").join(format!("step-{k:03}"))), progress, multi: multi.clone() };
             let outcome = run_passage(&sc, &options, Some(&mut hook)).map_err(|(e, _)| e)?;
+            let (estimate, predicted) = (hook.estimate.take(), std::mem::take(&mut hook.predicted));
             let (Some(report), Some(rest), Some(checkpoint)) = (hook.settled.take(), hook.rested.take(), hook.checkpoint.take()) else {
                 return Err(unexpected_reply(Role::Settlement, "the passage's Settled and Rested"));
             };
@@ -463,12 +461,11 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
             let initial = initial.as_ref().and_then(|i| i.as_ref());
             // The simulated step estimated the error of the steps predicted before it.
             if state.prediction.take().is_some() {
-                let estimate = hook.estimate.take().ok_or_else(|| unexpected_reply(Role::Track, "the rests of the prediction's estimate"))?;
+                let estimate = estimate.ok_or_else(|| unexpected_reply(Role::Track, "the rests of the prediction's estimate"))?;
                 state.prediction_error = estimate.ab;
                 state.prediction_shift = estimate.shift;
                 state.prediction_errors = estimate.errors;
             }
-            let predicted = std::mem::take(&mut hook.predicted);
             let predicted_seconds: f64 = predicted.iter().map(|p| p.3).sum();
             let mut record = jump_record(scenario, k, &report, &rest, initial, &outcome, step_started)?;
             record.wall_seconds -= predicted_seconds;

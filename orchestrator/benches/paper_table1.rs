@@ -8,8 +8,11 @@
 //! are monitored at x = -6 m (passed after 0.072 s) next to A and B. Asserts nothing.
 //!
 //! `TTTZ_TABLE1_NTM` (e.g. "6" or "6,2") runs only those; `TTTZ_TABLE1_DURATION` (s) another
-//! window (a multiple of 6 dt_R = 1.2 ms). Each run sets up the soil anew (about 2 minutes:
-//! two f32 factorisations) and makes its static start.
+//! window (a multiple of 6 dt_R = 1.2 ms); `TTTZ_TABLE1_DROP` the soil's `factor_drop_tolerance`
+//! (the scenario's 1e-8 keeps the step factor's dropped panels, whose solve is cheaper at a
+//! shorter dt; 0 the whole f32 factor, whose solve costs the same at every dt, as the paper's
+//! direct solver). Each run sets up the soil anew (3.5-5.5 minutes: the f32 factorisation and
+//! the interface response's columns) and makes its static start (4.5-5.5 minutes).
 //!
 //! Run: `cargo build --release && cargo bench -p orchestrator --bench paper_table1`.
 
@@ -33,7 +36,14 @@ fn main() {
     let text = text.replace("monitors = [14.2, 31.7]         # m: the paper's points A and B", "monitors = [-6.0, 14.2, 31.7]");
     let text = text.replacen("monitors = [14.2, 31.7]\n", "monitors = [-6.0, 14.2, 31.7]\n", 1);
     assert_eq!(text.matches("monitors = [-6.0, 14.2, 31.7]").count(), 2, "the track's and the soil's monitors");
-    println!("== paper-resolution, {duration} s simulated, one process per node");
+    // The soil's step factor: its dropped panels (the scenario's), or another tolerance (0: the
+    // whole f32 factor, whose solve costs the same at every dt, as the paper's direct solver).
+    let drop = std::env::var("TTTZ_TABLE1_DROP").ok();
+    let text = match &drop {
+        Some(d) => text.replacen("interface_condensation = \"response\"\n", &format!("interface_condensation = \"response\"\nfactor_drop_tolerance = {d}\n"), 1),
+        None => text,
+    };
+    println!("== paper-resolution, {duration} s simulated, one process per node, the soil's factor_drop_tolerance {}", drop.as_deref().unwrap_or("as the scenario's"));
     println!(
         "{:>5} {:>8} {:>8} {:>8} {:>10} {:>8} {:>8} {:>8} {:>10} {:>10} {:>9} {:>10}",
         "N_TM", "wall s", "setup s", "static s", "windows s", "vehicle", "track", "soil", "soil peak", "track peak", "it/inst", "contact it"

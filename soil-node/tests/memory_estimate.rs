@@ -2,7 +2,8 @@
 //! mesh by) against the peak resident memory a setup, a static start and a few steps really
 //! take, on two meshes: the default's (f64 factors under minimum degree, with the interface
 //! condensation) and a finer one with f32 factors ordered along the track (the paper-size
-//! mesh's configuration). Each case runs in a child process of its own (this test binary
+//! mesh's configuration), the latter also with its whole f32 factors, held one at a time (the
+//! idle one on disk) and both at once. Each case runs in a child process of its own (this test binary
 //! again), so that its peak (`VmHWM`) is its own.
 //!
 //! Run: `cargo test --release -p soil-node --test memory_estimate -- --nocapture`.
@@ -16,14 +17,24 @@ use tttz_protocol::{PortSpec, Setup};
 
 const CHILD: &str = "TTTZ_MEMORY_ESTIMATE_CASE";
 
-/// The cases: a name and the soil section.
-const CASES: [(&str, &str); 2] = [
+/// The 0.4 m mesh with f32 factors along the track.
+const FINE_F32: &str = "factor_precision = \"single\"\nordering = \"along-track\"\ninterface_condensation = false\n[geometry]\nx_min = -10.0\nx_max = 50.0\nelement_x = 0.4\nelements_across = 9\nlayer_elements = [2, 3, 3]\nground_depth = 8.0\nground_elements = 8\n";
+
+/// The cases: a name and the soil section (`FINE_F32` after the keys in front of it).
+const CASES: [(&str, &str); 4] = [
     ("default mesh, f64 factors", "[geometry]\nx_min = -10.0\nx_max = 50.0\nelement_x = 1.0\nelements_across = 9\nlayer_elements = [2, 3, 3]\nground_depth = 8.0\nground_elements = 8\n"),
-    (
-        "0.4 m mesh, f32 factors along the track",
-        "factor_precision = \"single\"\nordering = \"along-track\"\ninterface_condensation = false\n[geometry]\nx_min = -10.0\nx_max = 50.0\nelement_x = 0.4\nelements_across = 9\nlayer_elements = [2, 3, 3]\nground_depth = 8.0\nground_elements = 8\n",
-    ),
+    ("0.4 m mesh, f32 factors along the track", ""),
+    ("0.4 m mesh, whole f32 factors, one at a time", "factor_drop_tolerance = 0.0\n"),
+    ("0.4 m mesh, whole f32 factors, both held", "factor_drop_tolerance = 0.0\nidle_factor_on_disk = false\n"),
 ];
+
+/// The soil section of case `i`.
+fn section(i: usize) -> String {
+    match i {
+        0 => CASES[0].1.to_string(),
+        _ => format!("{}{FINE_F32}", CASES[i].1),
+    }
+}
 
 /// Two lines of support points every 0.63 m at y = ±0.6 m over the mesh, as a baseplate's.
 fn setup(section: &str) -> Setup {
@@ -48,8 +59,7 @@ fn setup(section: &str) -> Setup {
 #[ignore = "a child process of `estimate_is_within_a_fifth_of_the_measured_peak`"]
 fn memory_child() {
     let Ok(case) = std::env::var(CHILD) else { return };
-    let (_, section) = CASES[case.parse::<usize>().unwrap()];
-    let setup = setup(section);
+    let setup = setup(&section(case.parse().unwrap()));
     let mut soil = Continuum::new(&setup).unwrap();
     let np = setup.upstream[0].len;
     let mut out = vec![0.0; soil.info().outputs.iter().map(|p| p.len).sum::<usize>()];
@@ -69,7 +79,10 @@ fn estimate_is_within_a_fifth_of_the_measured_peak() {
         println!("no /proc/self/status here: nothing to measure");
         return;
     }
-    for (i, (name, section)) in CASES.iter().enumerate() {
+    let mut peaks = Vec::new();
+    for (i, (name, _)) in CASES.iter().enumerate() {
+        let section = section(i);
+        let section = section.as_str();
         let output = std::process::Command::new(std::env::current_exe().unwrap())
             .args(["--exact", "memory_child", "--ignored", "--nocapture", "--test-threads=1"])
             .env(CHILD, i.to_string())
@@ -84,5 +97,11 @@ fn estimate_is_within_a_fifth_of_the_measured_peak() {
         let ratio = e.memory_bytes / peak;
         println!("{name}: {:.0} DOFs, factor {:.3e} entries; estimated {:.2} GB, measured peak {:.2} GB (estimate / peak {ratio:.2})", e.dofs, e.factor_entries, e.memory_bytes / 1e9, peak / 1e9);
         assert!((0.8..=1.2).contains(&ratio), "{name}: estimated {:.2} GB against a peak of {:.2} GB", e.memory_bytes / 1e9, peak / 1e9);
+        peaks.push((peak, e.factor_bytes));
     }
+    // The idle factor on disk saves most of a whole factor (the static factor, of the step
+    // one's size, is held only while the step one waits).
+    let ((one, factor), (both, _)) = (peaks[2], peaks[3]);
+    println!("whole f32 factors: one at a time {:.2} GB, both {:.2} GB, a factor {:.2} GB", one / 1e9, both / 1e9, factor / 1e9);
+    assert!(both - one > 0.7 * factor, "one factor at a time peaks at {:.2} GB, both at {:.2} GB (a factor: {:.2} GB)", one / 1e9, both / 1e9, factor / 1e9);
 }

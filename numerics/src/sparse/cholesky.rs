@@ -12,6 +12,7 @@ use super::envelope::EnvelopeFactor;
 use super::error::SparseError;
 use super::ordering::reverse_cuthill_mckee;
 use super::panel_factor::{PanelFactor, Supernode};
+use super::spill::Spilled;
 
 /// A simplicial factor is solved by its envelope when that holds at most this many times its
 /// entries (zeros within the band cost less than index loads).
@@ -150,6 +151,8 @@ struct SinglePrecision {
     values: Vec<f32>,
     b: Vec<f32>,
     mem: MemBuffer,
+    /// `values` while they wait on disk ([`Cholesky::spill`]; `values` is empty then).
+    spilled: Option<Spilled>,
 }
 
 impl Cholesky {
@@ -179,6 +182,7 @@ impl Cholesky {
     /// The numeric factor, borrowed: in f32 when the solves run in single precision (all they
     /// need), else in f64.
     pub fn values_ref(&self) -> FactorValuesRef<'_> {
+        self.assert_resident();
         assert!(!self.values.is_empty() || self.single.is_some(), "the whole factor was released");
         match &self.single {
             Some(s) => FactorValuesRef::Single(&s.values),
@@ -297,7 +301,36 @@ impl Cholesky {
     }
 
     fn single_precision(&self, values: Vec<f32>) -> SinglePrecision {
-        SinglePrecision { values, b: vec![0.0; self.symbolic.nrows()], mem: MemBuffer::new(self.symbolic.solve_in_place_scratch::<f32>(1, Par::Seq)) }
+        SinglePrecision { values, b: vec![0.0; self.symbolic.nrows()], mem: MemBuffer::new(self.symbolic.solve_in_place_scratch::<f32>(1, Par::Seq)), spilled: None }
+    }
+
+    /// Move a whole f32 factor's values (a factor held in f32 only, without dropped panels) to
+    /// a temporary file ([`super::spill`]) while another factor needs the memory; nothing for
+    /// any other factor. Solves need [`Cholesky::restore`] first. Returns the bytes freed.
+    pub fn spill(&mut self) -> std::io::Result<usize> {
+        if !self.values.is_empty() || self.panels.is_some() {
+            return Ok(0);
+        }
+        let Some(single) = self.single.as_mut().filter(|s| s.spilled.is_none()) else { return Ok(0) };
+        single.spilled = Some(Spilled::write(&single.values)?);
+        Ok(4 * std::mem::take(&mut single.values).len())
+    }
+
+    /// Read spilled values back ([`Cholesky::spill`]); returns the bytes read.
+    pub fn restore(&mut self) -> std::io::Result<usize> {
+        let Some(single) = self.single.as_mut() else { return Ok(0) };
+        let Some(spilled) = single.spilled.take() else { return Ok(0) };
+        single.values = spilled.read()?;
+        Ok(4 * single.values.len())
+    }
+
+    /// Whether the values wait on disk ([`Cholesky::spill`]).
+    pub fn is_spilled(&self) -> bool {
+        self.single.as_ref().is_some_and(|s| s.spilled.is_some())
+    }
+
+    fn assert_resident(&self) {
+        assert!(!self.is_spilled(), "a spilled factor is restored before it solves or is kept");
     }
 
     /// Solve with the factor rounded to f32 (factorised in f64 all the same). A large factor's
@@ -358,6 +391,7 @@ impl Cholesky {
             panels.solve_in_place(b);
             return;
         }
+        self.assert_resident();
         if let (Some(single), Some(pattern)) = (&self.single, &mut self.simplicial) {
             pattern.solve(&single.values, b);
             return;
@@ -395,6 +429,7 @@ impl Cholesky {
     pub fn solve_columns_in_place(&mut self, b: &mut [f64], cols: usize) {
         let n = self.symbolic.nrows();
         assert_eq!(b.len(), n * cols, "an n x cols block");
+        self.assert_resident();
         let par = Par::rayon(0);
         if self.values.is_empty() && self.single.is_none() {
             // Only the dropped-panel factor is left ([`Cholesky::release_whole_factor`]).

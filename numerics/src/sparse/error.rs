@@ -12,6 +12,8 @@ pub enum SparseError {
     TooLarge { what: &'static str, needed: usize, available: usize },
     #[error("the refined {what} solve did not converge: a correction of {change:.1e} of the solution after {passes} passes (the f32 factor is too inexact for this matrix: use factor_precision = \"double\")")]
     Refinement { what: &'static str, change: f64, passes: usize },
+    #[error("the {what} factor could not wait on disk or be read back (in {}): {reason}", std::env::temp_dir().display())]
+    Spill { what: &'static str, reason: String },
     #[error("the system is factorised for dt = {factorised} s, asked to step {asked} s")]
     StepMismatch { factorised: f64, asked: f64 },
 }

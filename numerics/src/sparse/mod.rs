@@ -4,6 +4,7 @@
 //! - [`csc`]: triplet assembly, compressed-column matrices, products;
 //! - [`ordering`]: fill-reducing orderings (nested dissection, reverse Cuthill-McKee);
 //! - [`envelope`], [`panel_factor`]: two storage forms of a factor for fast step solves;
+//! - [`spill`]: a factor's values on disk while another needs the memory;
 //! - [`cholesky`]: the factor (faer sparse Cholesky, symbolic analysis and numeric
 //!   factorisation separated);
 //! - [`refinement`]: f64-accurate solves with a factor held in f32;
@@ -21,6 +22,7 @@ pub mod newmark;
 pub mod ordering;
 pub mod panel_factor;
 pub mod refinement;
+pub mod spill;
 pub mod spring_removal;
 #[cfg(test)]
 mod test_matrices;

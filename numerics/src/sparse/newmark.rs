@@ -168,6 +168,9 @@ pub struct SparseNewmark {
     static_solves: (usize, usize),
     /// Springs the factors hold but the system does not (`with_removed_springs`).
     removed: Option<RemovedSprings>,
+    /// The step and static factors are never held at once: the one not in use waits on disk
+    /// ([`SparseNewmark::set_one_factor_resident`]).
+    one_factor_resident: bool,
     rhs: Vec<f64>,
     tmp: Vec<f64>,
 }
@@ -279,6 +282,7 @@ impl SparseNewmark {
             last_static: None,
             static_solves: (0, 0),
             removed,
+            one_factor_resident: false,
             rhs: vec![0.0; n],
             tmp: vec![0.0; n],
         })
@@ -340,8 +344,42 @@ impl SparseNewmark {
         }
     }
 
+    /// Hold one factor at a time: whichever of the step and static factors a solve does not
+    /// use waits in a temporary file ([`super::spill`]), for whole f32 factors (the
+    /// paper-size soil with `factor_drop_tolerance = 0`: 8.5 GB each); other factors stay.
+    /// Costs a write and a read of a factor when a run turns from its static start to its
+    /// steps and back (a rest on the settled soil).
+    pub fn set_one_factor_resident(&mut self, on: bool) {
+        self.one_factor_resident = on;
+    }
+
+    /// The step factor in memory (the static one on disk if one factor is resident).
+    fn step_factor_resident(&mut self) -> Result<(), SparseError> {
+        if !self.k_eff.is_spilled() {
+            return Ok(());
+        }
+        let spill = |e: std::io::Error| SparseError::Spill { what: "static stiffness", reason: e.to_string() };
+        if let Some(k) = self.k_static.as_mut() {
+            k.spill().map_err(spill)?;
+        }
+        self.k_eff.restore().map_err(|e| SparseError::Spill { what: "effective stiffness", reason: e.to_string() })?;
+        Ok(())
+    }
+
+    /// The static factor in memory, if made (the step one on disk if one factor is resident).
+    fn static_factor_resident(&mut self) -> Result<(), SparseError> {
+        if self.one_factor_resident {
+            self.k_eff.spill().map_err(|e| SparseError::Spill { what: "effective stiffness", reason: e.to_string() })?;
+        }
+        if let Some(k) = self.k_static.as_mut() {
+            k.restore().map_err(|e| SparseError::Spill { what: "static stiffness", reason: e.to_string() })?;
+        }
+        Ok(())
+    }
+
     /// Factorise the static stiffness now rather than at the first static solve.
     pub fn factorise_static(&mut self) -> Result<(), SparseError> {
+        self.static_factor_resident()?;
         if self.k_static.is_none() {
             let matrix = self.removed.as_ref().map_or(&self.k, |r| &r.k_base);
             self.k_static = Some(Cholesky::with_precision(matrix, "static stiffness", self.ordering.as_deref(), self.precision)?);
@@ -359,6 +397,7 @@ impl SparseNewmark {
 
     /// Overwrite `b` with `K_eff⁻¹ b` (the factorised step matrix).
     pub fn solve_effective(&mut self, b: &mut [f64]) {
+        self.step_factor_resident().expect("the step factor is read back");
         self.solve_effective_system(b);
     }
 
@@ -464,6 +503,7 @@ impl SparseNewmark {
             return self.static_solve(f1, s1);
         }
         self.check_step(dt)?;
+        self.step_factor_resident()?;
         match h {
             Some(h) => self.step_with_history(s0, h, f1, s1),
             None => self.step(s0, f1, s1),
@@ -597,6 +637,7 @@ impl SparseNewmark {
             return self.static_solve(f1, s1);
         }
         self.check_step(dt)?;
+        self.step_factor_resident()?;
         let mut rhs = std::mem::take(&mut self.rhs);
         for ((x, a), b) in rhs.iter_mut().zip(f1).zip(r) {
             *x = a + b;
@@ -617,6 +658,7 @@ impl SparseNewmark {
     /// Overwrite the `n x cols` column-major block `b` with `K_eff⁻¹ b` (one pass over the
     /// factor for all columns).
     pub fn solve_effective_columns(&mut self, b: &mut [f64], cols: usize) -> Result<(), SparseError> {
+        self.step_factor_resident()?;
         self.solve_base_effective_columns(b, cols)?;
         self.correct_effective_columns(b, cols);
         Ok(())
@@ -625,6 +667,7 @@ impl SparseNewmark {
     /// Turn the block `b` of base solves (`K_eff,b⁻¹ x`, [`SparseNewmark::solve_base_effective_columns`])
     /// into the system's (`K_eff⁻¹ x`); nothing to do without removed springs.
     pub fn correct_effective_columns(&mut self, b: &mut [f64], cols: usize) {
+        self.step_factor_resident().expect("the step factor is read back");
         self.ensure_effective_removal();
         if let Some(c) = self.removed.as_ref().and_then(|r| r.effective.as_ref()) {
             c.correct_columns(b, cols);
@@ -634,12 +677,14 @@ impl SparseNewmark {
     /// [`SparseNewmark::solve_effective_columns`] with the base system's factor alone (no
     /// correction for removed springs): what a kept setup holds.
     pub fn solve_base_effective_columns(&mut self, b: &mut [f64], cols: usize) -> Result<(), SparseError> {
+        self.step_factor_resident()?;
         let matrix = self.removed.as_ref().and_then(|r| r.k_eff_base.as_ref()).unwrap_or(&self.k_eff_matrix);
         refinement::solve_columns(matrix, &mut self.k_eff, b, cols, self.refinement, "effective stiffness").map(|_| ())
     }
 
     /// One step from `s0` under the end-of-step load `f1`, into `s1`.
     pub fn step(&mut self, s0: &State, f1: &[f64], s1: &mut State) {
+        self.step_factor_resident().expect("the step factor is read back");
         let mut rhs = std::mem::take(&mut self.rhs);
         rhs.copy_from_slice(f1);
         self.add_history_load(s0, &mut rhs);
@@ -649,6 +694,7 @@ impl SparseNewmark {
     /// [`SparseNewmark::step`] with the history load `h` of `s0` already at hand
     /// ([`SparseNewmark::add_history_load`]).
     pub fn step_with_history(&mut self, s0: &State, h: &[f64], f1: &[f64], s1: &mut State) {
+        self.step_factor_resident().expect("the step factor is read back");
         let mut rhs = std::mem::take(&mut self.rhs);
         for ((r, a), b) in rhs.iter_mut().zip(f1).zip(h) {
             *r = a + b;
@@ -817,6 +863,51 @@ mod tests {
             assert!((s.u[i] - d.u[i]).abs() < 1e-12 * d.u.amax());
             assert!((s.v[i] - d.v[i]).abs() < 1e-10 * d.v.amax());
         }
+    }
+
+    /// Whole f32 factors held one at a time (the idle one on disk) step, start and rest to the
+    /// bit as when both are held, and the factor not in use is the one on disk.
+    #[test]
+    fn one_factor_resident_solves_as_both_resident() {
+        let (n, kt, m) = stiffness_and_mass(9, 6, 5);
+        let c = Triplets::new(n);
+        let build = |one: bool| {
+            let setup = FactorSetup { precision: Precision::Single, ..Default::default() };
+            let mut nm = SparseNewmark::from_matrices(m.build().unwrap(), c.build().unwrap(), kt.build().unwrap(), NewmarkParameters::default(), 1e-3, setup).unwrap();
+            nm.set_single_precision_steps(true);
+            assert_eq!(nm.set_step_factor_drop_tolerance(0.0), None, "the whole factor");
+            nm.set_one_factor_resident(one);
+            nm
+        };
+        let (mut both, mut one) = (build(false), build(true));
+        let load = |k: usize| -> Vec<f64> { (0..n).map(|i| 1e3 * ((k + i) as f64 * 0.37).sin()).collect() };
+        let (mut a, mut b) = (State::zeros(n), State::zeros(n));
+        let (mut na, mut nb) = (State::zeros(n), State::zeros(n));
+        let same = |x: &State, y: &State, what: &str| {
+            let bits = |s: &State| s.u.iter().chain(&s.v).chain(&s.a).map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(x), bits(y), "{what}");
+        };
+        for rest in 0..2 {
+            // A static start (then a rest), and steps from it.
+            both.static_solve(&load(100 + rest), &mut a).unwrap();
+            one.static_solve(&load(100 + rest), &mut b).unwrap();
+            same(&a, &b, "static equilibrium");
+            assert!(one.effective_factor().is_spilled(), "the step factor waits on disk while the static one solves");
+            assert!(!both.effective_factor().is_spilled());
+            for k in 0..6 {
+                both.step(&a, &load(k), &mut na);
+                one.advance(1e-3, &b, &load(k), &mut nb).unwrap();
+                std::mem::swap(&mut a, &mut na);
+                std::mem::swap(&mut b, &mut nb);
+                same(&a, &b, "step");
+                assert!(!one.effective_factor().is_spilled(), "the step factor is back for the steps");
+            }
+        }
+        let mut x: Vec<f64> = (0..2 * n).map(|i| (i as f64 * 0.7).sin()).collect();
+        let mut y = x.clone();
+        both.solve_effective_columns(&mut x, 2).unwrap();
+        one.solve_effective_columns(&mut y, 2).unwrap();
+        assert_eq!(x, y, "block solve");
     }
 
     /// A system factorised with extra springs, which it then removes (Woodbury), steps, sets

@@ -189,6 +189,9 @@ impl Continuum {
         newmark.set_rayleigh_damping(s.rayleigh_alpha, s.rayleigh_beta, &c_rest).map_err(soil_error)?;
         newmark.set_single_precision_steps(s.step_precision == Precision::Single);
         let kept_entries = newmark.set_step_factor_drop_tolerance(s.factor_drop_tolerance);
+        // Two whole f32 factors (a mesh too large for f64 ones, no dropped panels) are held one
+        // at a time (`idle_factor_on_disk`).
+        newmark.set_one_factor_resident(s.idle_factor_on_disk && s.factor_precision == Precision::Single && kept_entries.is_none());
         // An f32 step factor (a mesh too large for f64 factors) keeps only its dropped panels,
         // so that the static factor fits beside them.
         let released = newmark.release_whole_step_factor();

@@ -126,6 +126,14 @@ pub struct ContinuumSection {
     /// solution, measured: `cargo bench -p soil-node --bench step_factor_drop`; over steps:
     /// `dropped_factor_steps_match_double_precision`).
     pub factor_drop_tolerance: f64,
+    /// With f32 factors kept whole (`factor_precision = "single"`, `factor_drop_tolerance =
+    /// 0`), hold the step and static factors one at a time: the one a solve does not use waits
+    /// in a temporary file (unlinked at once, so its space is freed when the node exits, also
+    /// when it fails; [`tttz_numerics::sparse::spill`]). On the paper-size mesh the two take
+    /// 8.5 GB each, 22.3 GB of the machine's 23 with both held (measured); the price is a
+    /// write and a read of a factor where a run turns from its static start to its steps
+    /// (README "The paper's Table 1"). `false` holds both.
+    pub idle_factor_on_disk: bool,
     /// Compute each step on a worker thread while the partners iterate on the window, from
     /// predicted support forces, and correct it by linearity at the commit (see
     /// [`super::speculation`]; needs `interface_condensation`). The results are the same to round-off;
@@ -220,6 +228,7 @@ impl Default for ContinuumSection {
             step_precision: Precision::Single,
             factor_precision: Precision::Double,
             factor_drop_tolerance: 1e-8,
+            idle_factor_on_disk: true,
             speculative_steps: true,
             setup_cache: None,
         }

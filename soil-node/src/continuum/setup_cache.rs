@@ -11,6 +11,7 @@ use std::hash::{Hash, Hasher};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
+use tttz_numerics::sparse::spill::{bytes_of, read_raw};
 use tttz_numerics::sparse::{FactorValues, FactorValuesRef, KeptFactorRefs, KeptFactors};
 use tttz_protocol::Setup;
 
@@ -57,29 +58,6 @@ pub fn key(setup: &Setup) -> u64 {
 
 fn file(dir: &Path, key: u64) -> PathBuf {
     dir.join(format!("soil-setup-{key:016x}.bin"))
-}
-
-/// Numbers whose every bit pattern is valid and which have no padding: their memory is their
-/// file form on a little-endian machine.
-trait Plain: Copy + Default {}
-impl Plain for f32 {}
-impl Plain for f64 {}
-
-#[cfg(not(target_endian = "little"))]
-compile_error!("the soil setup cache writes numbers in the machine's (little-endian) order");
-
-fn bytes_of<T: Plain>(v: &[T]) -> &[u8] {
-    // SAFETY: `T` is f32 or f64 (no padding, no invalid values); the slice covers exactly the
-    // vector's initialised elements.
-    unsafe { std::slice::from_raw_parts(v.as_ptr() as *const u8, std::mem::size_of_val(v)) }
-}
-
-fn read_raw<T: Plain>(r: &mut impl Read, len: usize) -> std::io::Result<Vec<T>> {
-    let mut v = vec![T::default(); len];
-    // SAFETY: as in `bytes_of`; any bytes read form valid f32 / f64 values.
-    let bytes = unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr() as *mut u8, std::mem::size_of_val(&v[..])) };
-    r.read_exact(bytes)?;
-    Ok(v)
 }
 
 fn read_values(r: &mut impl Read, single: bool, len: usize) -> std::io::Result<FactorValues> {

@@ -106,9 +106,13 @@ impl SizeEstimate {
         let kept_static = section.setup_cache.is_some() && !single;
         let step_factor_bytes = factor + panels;
         let setup_peak = (triplets + matrices).max(matrices + factor + z_build + if kept_static { factor } else { 0.0 });
-        let run_peak = if single {
-            // The whole step factor is freed once its panels are built; then the static one.
+        let run_peak = if single && (dropping || section.idle_factor_on_disk) {
+            // The whole step factor is freed once its panels are built, or waits on disk while
+            // the static one is in use (`idle_factor_on_disk`); then the static one.
             matrices + z_kept + (factor + panels).max(panels + factor)
+        } else if single {
+            // Both whole f32 factors at once.
+            matrices + z_kept + 2.0 * factor
         } else {
             matrices + z_kept + step_factor_bytes + factor
         };

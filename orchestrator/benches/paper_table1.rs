@@ -43,6 +43,7 @@ fn main() {
         Some(d) => text.replacen("interface_condensation = \"response\"\n", &format!("interface_condensation = \"response\"\nfactor_drop_tolerance = {d}\n"), 1),
         None => text,
     };
+    assert_eq!(text.matches("factor_drop_tolerance").count(), usize::from(drop.is_some()), "TTTZ_TABLE1_DROP goes into the soil's section");
     println!("== paper-resolution, {duration} s simulated, one process per node, the soil's factor_drop_tolerance {}", drop.as_deref().unwrap_or("as the scenario's"));
     println!(
         "{:>5} {:>8} {:>8} {:>8} {:>10} {:>8} {:>8} {:>8} {:>10} {:>10} {:>9} {:>10}",

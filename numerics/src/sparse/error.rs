@@ -17,3 +17,10 @@ pub enum SparseError {
     #[error("the system is factorised for dt = {factorised} s, asked to step {asked} s")]
     StepMismatch { factorised: f64, asked: f64 },
 }
+
+impl SparseError {
+    /// The error of a factor that could not be written to or read back from its temporary file.
+    pub fn spill(what: &'static str) -> impl FnOnce(std::io::Error) -> SparseError {
+        move |e| SparseError::Spill { what, reason: e.to_string() }
+    }
+}

@@ -358,21 +358,20 @@ impl SparseNewmark {
         if !self.k_eff.is_spilled() {
             return Ok(());
         }
-        let spill = |e: std::io::Error| SparseError::Spill { what: "static stiffness", reason: e.to_string() };
         if let Some(k) = self.k_static.as_mut() {
-            k.spill().map_err(spill)?;
+            k.spill().map_err(SparseError::spill("static stiffness"))?;
         }
-        self.k_eff.restore().map_err(|e| SparseError::Spill { what: "effective stiffness", reason: e.to_string() })?;
+        self.k_eff.restore().map_err(SparseError::spill("effective stiffness"))?;
         Ok(())
     }
 
     /// The static factor in memory, if made (the step one on disk if one factor is resident).
     fn static_factor_resident(&mut self) -> Result<(), SparseError> {
         if self.one_factor_resident {
-            self.k_eff.spill().map_err(|e| SparseError::Spill { what: "effective stiffness", reason: e.to_string() })?;
+            self.k_eff.spill().map_err(SparseError::spill("effective stiffness"))?;
         }
         if let Some(k) = self.k_static.as_mut() {
-            k.restore().map_err(|e| SparseError::Spill { what: "static stiffness", reason: e.to_string() })?;
+            k.restore().map_err(SparseError::spill("static stiffness"))?;
         }
         Ok(())
     }
@@ -658,7 +657,6 @@ impl SparseNewmark {
     /// Overwrite the `n x cols` column-major block `b` with `K_eff⁻¹ b` (one pass over the
     /// factor for all columns).
     pub fn solve_effective_columns(&mut self, b: &mut [f64], cols: usize) -> Result<(), SparseError> {
-        self.step_factor_resident()?;
         self.solve_base_effective_columns(b, cols)?;
         self.correct_effective_columns(b, cols);
         Ok(())

@@ -62,6 +62,10 @@ pub struct JumpRecord {
     pub max_soil_acc_m_s2: f64,
     pub track_soil_iterations_mean: f64,
     pub track_soil_iterations_max: usize,
+    /// Track-soil iterations of the passage's static start (`[study] reuse_static_start`: fewer
+    /// from the second passage on).
+    #[serde(default)]
+    pub static_start_iterations: usize,
     pub contact_iterations_mean: f64,
     pub contact_iterations_max: usize,
     /// Wall time of the jump step, s, and of each node's calls in its passage, s.

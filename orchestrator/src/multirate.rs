@@ -36,6 +36,7 @@ use tttz_protocol::Role;
 
 use crate::coupling::convergence::Residual;
 use crate::coupling::preconditioner::{JacobianModel, Preconditioner, Void};
+use crate::coupling::warm_start::{KeptStaticStart, StaticStartFiles};
 use crate::coupling::{Accelerator, Convergence, CouplingSettings, IterationStats, Jacobian, OnDivergence};
 use crate::error::RunError;
 use crate::scenario::Scenario;
@@ -104,6 +105,10 @@ pub struct MarchStats {
     /// The entries probed this run (all of them, those near the voids that changed, or 0 when
     /// the model was read).
     pub jacobian_probed_entries: usize,
+    /// Track-soil iterations of the static start, and whether it started from the last
+    /// passage's (`[study] reuse_static_start`).
+    pub static_start_iterations: usize,
+    pub static_start_warm: bool,
     pub finish_seconds: f64,
 }
 
@@ -337,6 +342,11 @@ impl<'s> Master<'s> {
             })?;
             if w.is_static {
                 m.stats.static_start_seconds = started.elapsed().as_secs_f64();
+                m.stats.static_start_iterations = passes.iterations;
+                if passes.converged {
+                    m.keep_static_start();
+                }
+                tracing::info!(iterations = passes.iterations, warm = m.stats.static_start_warm, seconds = m.stats.static_start_seconds, "static start");
             }
         }
         let mut stats = m.stats;
@@ -443,6 +453,9 @@ struct Marcher {
     jacobian_cache: Option<(std::path::PathBuf, u64)>,
     /// x of each iterated soil interface entry, m ([`JacobianModel::columns_near_changed_voids`]).
     entry_x: Vec<f64>,
+    /// Where the static start is read from and kept, with the key of the interface it belongs
+    /// to (`[study] reuse_static_start`, [`crate::coupling::warm_start`]).
+    static_start: Option<(StaticStartFiles, u64)>,
 }
 
 /// What a probed track-soil Jacobian depends on: the steps, the interface springs, the soil
@@ -505,6 +518,7 @@ impl Marcher {
         let plans = master.plans(g)?;
         let nx: usize = master.soil_interface_ports.iter().map(|p| p.len).sum();
         let nf: usize = master.contact_ports.iter().map(|p| p.len).sum();
+        let entries = master.soil_interface_ports.iter().filter(|p| crate::wiring::iterated(p)).map(|p| p.len).sum();
         // Committed interface states at t = 0 from the nodes' setup.
         let mut x0 = vec![0.0; nx];
         let mut f_last = vec![0.0; nf];
@@ -539,19 +553,39 @@ impl Marcher {
             stats: MarchStats::default(),
             jacobian_probed: false,
             entry_x: entry_x(&master.soil_interface_ports),
-            jacobian_cache: sc.jacobian_cache.clone().map(|p| {
-                let entries = master.soil_interface_ports.iter().filter(|p| crate::wiring::iterated(p)).map(|p| p.len).sum();
-                (p, jacobian_key(sc, entries))
-            }),
+            jacobian_cache: sc.jacobian_cache.clone().map(|p| (p, jacobian_key(sc, entries))),
+            static_start: sc.static_start_files.clone().map(|f| (f, jacobian_key(sc, entries))),
         })
     }
 
     /// Step 1: predict the soil interface state at `t1`, linearly from the last two
-    /// committed ones (at the static start: the setup's).
+    /// committed ones (at the static start: the setup's, or the last passage's converged
+    /// one, whose secant pairs then seed the scheme).
     fn predict(&mut self, w: &Window) {
         let c = &self.committed;
         for ((x, x0), xp) in self.scratch.x.iter_mut().zip(&c.x0).zip(&c.x_prev) {
             *x = if w.is_static { *x0 } else { 2.0 * x0 - xp };
+        }
+        if w.is_static {
+            let kept = self.static_start.as_ref().and_then(|(f, key)| KeptStaticStart::load(f.from.as_deref()?, *key, self.ts.iterated.len()));
+            if let Some(kept) = kept {
+                for (&i, &xk) in self.ts.iterated.iter().zip(&kept.x) {
+                    self.scratch.x[i] = xk;
+                }
+                self.ts.accelerator.seed(kept.pairs);
+                self.stats.static_start_warm = true;
+            }
+        }
+    }
+
+    /// Keep the converged static start for the next passage (`static_start.to`). Only the
+    /// primary scheme's pairs: a fallback's instant left it afresh.
+    fn keep_static_start(&self) {
+        let Some((files, key)) = &self.static_start else { return };
+        let x = self.ts.iterated.iter().map(|&i| self.committed.x0[i]).collect();
+        let pairs = if self.ts.on_fallback { Vec::new() } else { self.ts.accelerator.carried() };
+        if let Err(e) = KeptStaticStart::new(*key, x, pairs).save(&files.to) {
+            tracing::warn!(path = %files.to.display(), %e, "the static start could not be kept for the next passage");
         }
     }
 

@@ -189,6 +189,10 @@ pub struct IterationSummary {
     pub jacobian_entries: usize,
     pub jacobian_seconds: f64,
     pub jacobian_probed_entries: usize,
+    /// Track-soil: the static start's iterations, and whether it began at the last passage's
+    /// (`[study] reuse_static_start`).
+    pub static_start_iterations: usize,
+    pub static_start_warm: bool,
 }
 
 impl IterationSummary {
@@ -203,6 +207,8 @@ impl IterationSummary {
             jacobian_entries: 0,
             jacobian_seconds: 0.0,
             jacobian_probed_entries: 0,
+            static_start_iterations: 0,
+            static_start_warm: false,
         }
     }
 }

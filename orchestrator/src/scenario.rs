@@ -144,11 +144,16 @@ pub struct StudySettings {
     /// settlement, of a bending angle or of a TQI exceeds this fraction of it (default 0.01,
     /// issue 19's 1%).
     pub prediction_tolerance: f64,
+    /// Each passage's static start begins at the last passage's converged one, with the
+    /// secant pairs its iterations learned ([`crate::coupling::warm_start`]): the same
+    /// equilibrium to the coupling tolerance in fewer iterations. False: every passage starts
+    /// cold, as before.
+    pub reuse_static_start: bool,
 }
 
 impl Default for StudySettings {
     fn default() -> Self {
-        StudySettings { point_a: 14.2, point_b: 31.7, tqi_x: [3.0, 23.0], bending_chord: tttz_analysis::bending_angle::DEFAULT_CHORD, bending_secant_from: 3.0, max_jump_steps: 200, void_closure_gap: 1e-4, localisation: Default::default(), localisation_dx: 0.1, predicted_capped_steps: 0, prediction_tolerance: 0.01 }
+        StudySettings { point_a: 14.2, point_b: 31.7, tqi_x: [3.0, 23.0], bending_chord: tttz_analysis::bending_angle::DEFAULT_CHORD, bending_secant_from: 3.0, max_jump_steps: 200, void_closure_gap: 1e-4, localisation: Default::default(), localisation_dx: 0.1, predicted_capped_steps: 0, prediction_tolerance: 0.01, reuse_static_start: true }
     }
 }
 
@@ -276,6 +281,9 @@ pub struct Scenario {
     /// kept between runs on the same interface: a study's passages share one (it sets this);
     /// None: every run probes its own.
     pub jacobian_cache: Option<PathBuf>,
+    /// Where the static start is read from and kept between a study's passages (`[study]
+    /// reuse_static_start`, which sets it; None: every run starts cold).
+    pub static_start_files: Option<crate::coupling::warm_start::StaticStartFiles>,
 }
 
 impl Scenario {
@@ -428,6 +436,7 @@ impl Scenario {
                 st
             },
             jacobian_cache: None,
+            static_start_files: None,
         })
     }
 }

@@ -260,6 +260,18 @@ const SOIL_SETUP: &str = "state/soil-setup";
 /// passes' secants learn).
 const JACOBIAN_CACHE: &str = "state/track-soil-jacobian.bin";
 
+/// The static start jump step `k`'s passage kept (`[study] reuse_static_start`).
+fn static_start_file(k: usize) -> String {
+    format!("state/static-start-{k:03}.bin")
+}
+
+/// What the passage of jump step `k` reads (the last static start kept before it: a resumed
+/// study reads what the uninterrupted one did) and where it keeps its own.
+fn static_start_files(dir: &Path, k: usize) -> crate::coupling::warm_start::StaticStartFiles {
+    let from = (1..k).rev().map(|j| dir.join(static_start_file(j))).find(|p| p.exists());
+    crate::coupling::warm_start::StaticStartFiles { from, to: dir.join(static_start_file(k)) }
+}
+
 /// One passage of the study: the base scenario with the rail irregularity and voids the last
 /// jump step left, and the 3D soil's setup kept in `soil_setup` (computed once per set of
 /// voids, not once per passage), unless the scenario names a folder itself.
@@ -402,6 +414,9 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
             let irregularity = state.irregularity.as_ref().map(|p| dir.join(p));
             let mut sc = passage_scenario(scenario, irregularity.as_deref(), &state.voids, &dir.join(SOIL_SETUP))?;
             sc.jacobian_cache = Some(dir.join(JACOBIAN_CACHE));
+            if scenario.study.reuse_static_start {
+                sc.static_start_files = Some(static_start_files(&dir, k));
+            }
             // The passage after predicted steps estimates their error on its stresses.
             let check = match &state.prediction {
                 Some(pending) => {
@@ -450,6 +465,10 @@ pub fn run_study(scenario: &Scenario, dir: &Path, resume: bool, progress: bool) 
             };
             let options = RunOptions { out_dir: Some(dir.join("passages").join(format!("step-{k:03}"))), progress, multi: multi.clone() };
             let outcome = run_passage(&sc, &options, Some(&mut hook)).map_err(|(e, _)| e)?;
+            // Only this passage's static start is read again (by the next simulated passage).
+            for j in 1..k {
+                let _ = std::fs::remove_file(dir.join(static_start_file(j)));
+            }
             let (estimate, predicted) = (hook.estimate.take(), std::mem::take(&mut hook.predicted));
             let (Some(report), Some(rest), Some(checkpoint)) = (hook.settled.take(), hook.rested.take(), hook.checkpoint.take()) else {
                 return Err(unexpected_reply(Role::Settlement, "the passage's Settled and Rested"));
@@ -609,6 +628,7 @@ fn jump_record(scenario: &Scenario, k: usize, report: &SettleReport, rest: &Rest
         max_soil_acc_m_s2: series(records, Role::Soil).filter(|s| s.name.starts_with("surface_a_")).map(|s| tttz_analysis::max_abs(&s.values)).fold(0.0, f64::max),
         track_soil_iterations_mean: summary.track_soil.as_ref().map_or(0.0, |t| t.mean_iterations),
         track_soil_iterations_max: summary.track_soil.as_ref().map_or(0, |t| t.max_iterations),
+        static_start_iterations: summary.track_soil.as_ref().map_or(0, |t| t.static_start_iterations),
         contact_iterations_mean: summary.contact.as_ref().map_or(0.0, |t| t.mean_iterations),
         contact_iterations_max: summary.contact.as_ref().map_or(0, |t| t.max_iterations),
         wall_seconds: started.elapsed().as_secs_f64(),

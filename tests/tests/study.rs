@@ -250,6 +250,55 @@ fn issue4_resumed_study_gives_the_same_results_as_an_uninterrupted_one() {
     println!("largest relative difference between the resumed and the uninterrupted study: {worst:.2e}");
 }
 
+/// Issue 19: each passage's static start begins at the last passage's converged one, with
+/// the secant pairs its iterations learned (`[study] reuse_static_start`, the default). The
+/// quick study's first four jump steps, once so and once with every static start cold: the
+/// first passages' static starts are the same, the later ones take fewer track-soil
+/// iterations, and every jump step's settlement, bending angle, TQI and cycles agree to the
+/// order of the coupling tolerance (1e-7 of the interface state). Only the last passage's
+/// static start stays in the study's folder.
+#[test]
+fn issue19_static_start_from_the_last_passage_reaches_the_same_results() {
+    let scratch = Scratch::new("issue19-static-start");
+    let warm = QUICK.replace("total_cycles = 100000 ", "total_cycles = 600 ");
+    let cold = warm.replace("[study]\n", "[study]\nreuse_static_start = false\n");
+    assert_ne!(warm, cold);
+    let mut outs = Vec::new();
+    for (name, text) in [("warm", &warm), ("cold", &cold)] {
+        let out = scratch.dir.join(name);
+        let f = start(&scratch.write(&format!("{name}.toml"), text), &out, &[]).finish(Duration::from_secs(900));
+        assert_eq!(f.code, Some(0), "{}\n{}", f.stdout, f.stderr);
+        assert_all_clean(&f);
+        outs.push(out);
+    }
+    let (w, c) = (records(&outs[0]), records(&outs[1]));
+    assert_eq!(w.len(), c.len(), "the same jump steps");
+    assert!(w.len() >= 3, "{} jump steps", w.len());
+    let iterations = |r: &serde_json::Value| r["static_start_iterations"].as_u64().expect("static_start_iterations");
+    println!("step  static start iterations warm / cold");
+    let mut worst: f64 = 0.0;
+    for (k, (rw, rc)) in w.iter().zip(&c).enumerate() {
+        println!("{:>3}  {:>3} / {:>3}", k + 1, iterations(rw), iterations(rc));
+        if k == 0 {
+            assert_eq!(iterations(rw), iterations(rc), "the first passage starts cold in both");
+        } else {
+            assert!(2 * iterations(rw) <= iterations(rc), "step {}: {} against {} iterations cold", k + 1, iterations(rw), iterations(rc));
+        }
+        let (nw, nc) = (rw["total_cycles"].as_u64().unwrap(), rc["total_cycles"].as_u64().unwrap());
+        assert!(nw.abs_diff(nc) as f64 <= 1e-6 * nc as f64 + 1.0, "step {}: N_p {nw} against {nc}", k + 1);
+        for key in ["settlement_a_mm", "settlement_b_mm", "max_settlement_mm", "bending_angle_permille", "tqi_left_mm", "tqi_right_mm", "tqi_settlement_left_mm", "tqi_settlement_right_mm"] {
+            let (a, b) = (num(rw, key), num(rc, key));
+            let d = (a - b).abs() / b.abs().max(1e-12);
+            worst = worst.max(d);
+            assert!(d < 1e-5, "step {}: {key} {a} against {b} cold", k + 1);
+        }
+    }
+    println!("largest relative difference, warm against cold: {worst:.2e}");
+    let kept: Vec<String> = std::fs::read_dir(outs[0].join("state")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| n.starts_with("static-start")).collect();
+    assert_eq!(kept, vec![format!("static-start-{:03}.bin", w.len())], "only the last passage's static start is kept");
+    assert!(!outs[1].join("state").read_dir().unwrap().any(|e| e.unwrap().file_name().to_string_lossy().starts_with("static-start")), "cold: none kept");
+}
+
 /// Issue 19: predicted passages. The quick study with its jump steps at a cap of 500 cycles
 /// from step 5 on, once simulating every passage (`[study] predicted_capped_steps = 0`) and once
 /// predicting up to two steps after each simulated capped one (`= 2`): the same cycles at every step,

@@ -108,6 +108,24 @@ impl Accelerator for IqnIls {
             self.old.remove(0);
         }
     }
+
+    fn carried(&self) -> Vec<(Vec<f64>, Vec<f64>)> {
+        let pairs: Vec<_> = self.old.iter().flat_map(|(v, w)| v.iter().cloned().zip(w.iter().cloned())).collect();
+        // The least squares takes the newest MAX_COLUMNS only.
+        let skip = pairs.len().saturating_sub(MAX_COLUMNS);
+        pairs.into_iter().skip(skip).collect()
+    }
+
+    fn seed(&mut self, pairs: Vec<(Vec<f64>, Vec<f64>)>) {
+        if self.reuse == 0 || pairs.is_empty() {
+            return;
+        }
+        let (v, w) = pairs.into_iter().unzip();
+        self.old.push((v, w));
+        while self.old.len() > self.reuse {
+            self.old.remove(0);
+        }
+    }
 }
 
 /// The least squares `min |V c - r|` over secant columns `V`, through the Gram matrix `VᵀV`
@@ -237,6 +255,38 @@ mod tests {
         assert!((x - exact).norm() < 1e-8 * b2.norm());
         assert!(second < first, "first {first}, second {second}");
         assert!(second <= 3, "second {second}");
+    }
+
+    /// What one run's instant carries (`carried`) seeds another run's scheme (`seed`, the
+    /// study's static start from the last passage's): on the same operator under a load a
+    /// little changed, as the settlement changes the static start from passage to passage, the
+    /// seeded scheme converges to the new fixed point in a few evaluations, a fresh one takes
+    /// as many as the first run did.
+    #[test]
+    fn carried_pairs_seed_another_run() {
+        let n = 12;
+        let (a, b) = problem(n);
+        let mut first = IqnIls::new(0.5, 8, 1e-12);
+        let (k_first, _) = iterations(&mut first, &a, &b);
+        let pairs = first.carried();
+        // One pair per update after the first (the last evaluation converged, no update).
+        assert_eq!(pairs.len(), k_first - 2);
+        let b2 = b.map(|v| v * 1.01 + 0.003);
+        let mut seeded = IqnIls::new(0.5, 8, 1e-12);
+        seeded.seed(pairs);
+        let (k_seeded, x) = iterations(&mut seeded, &a, &b2);
+        let (k_fresh, _) = iterations(&mut IqnIls::new(0.5, 8, 1e-12), &a, &b2);
+        let exact = (DMatrix::identity(n, n) - &a).lu().solve(&b2).unwrap();
+        println!("first run {k_first}, seeded {k_seeded}, fresh {k_fresh} evaluations");
+        assert!((x - exact).norm() < 1e-8 * b2.norm());
+        assert!(k_seeded <= 3, "seeded: {k_seeded} evaluations");
+        assert!(k_fresh > 2 * k_seeded, "fresh {k_fresh} against seeded {k_seeded}");
+        // Without reuse there is nothing to carry, and a seed is ignored.
+        let mut none = IqnIls::new(0.5, 0, 1e-12);
+        iterations(&mut none, &a, &b);
+        assert!(none.carried().is_empty());
+        none.seed(first.carried());
+        assert!(none.old.is_empty());
     }
 
     /// Secants reused from an instant whose operator was another (here: the sign of the map's

@@ -24,6 +24,7 @@ pub mod convergence;
 pub mod gauss_seidel;
 pub mod iqn_ils;
 pub mod preconditioner;
+pub mod warm_start;
 
 use serde::{Deserialize, Serialize};
 
@@ -243,6 +244,15 @@ pub trait Accelerator {
     fn next(&mut self, x: &[f64], x_tilde: &[f64], next: &mut [f64]);
     /// The instant converged; its information may be kept for the next instants.
     fn end(&mut self);
+    /// The secant pairs `(V, W)` the scheme would carry into the next instant, oldest first
+    /// (IQN-ILS's reused instants; empty for the schemes that learn nothing across instants):
+    /// what another run's same instant can start from ([`warm_start`]).
+    fn carried(&self) -> Vec<(Vec<f64>, Vec<f64>)> {
+        Vec::new()
+    }
+    /// Start the next instant with `pairs` (oldest first) as if an instant before it had
+    /// learned them (IQN-ILS with `reuse` > 0; ignored by the others).
+    fn seed(&mut self, _pairs: Vec<(Vec<f64>, Vec<f64>)>) {}
 }
 
 /// Iteration counts of one interface over a run.

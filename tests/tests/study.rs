@@ -16,6 +16,21 @@ fn num(r: &serde_json::Value, key: &str) -> f64 {
     r[key].as_f64().unwrap_or_else(|| panic!("{key} missing in {r}"))
 }
 
+/// Each named scenario text run as a study to completion, one after the other, in the scratch
+/// folder: their output folders.
+fn run_studies(scratch: &Scratch, studies: &[(&str, &str)]) -> Vec<std::path::PathBuf> {
+    studies
+        .iter()
+        .map(|(name, text)| {
+            let out = scratch.dir.join(name);
+            let f = start(&scratch.write(&format!("{name}.toml"), text), &out, &[]).finish(Duration::from_secs(1200));
+            assert_eq!(f.code, Some(0), "{name}: {}\n{}", f.stdout, f.stderr);
+            assert_all_clean(&f);
+            out
+        })
+        .collect()
+}
+
 #[test]
 fn issue4_quick_study_settles_fast_then_slower_within_the_threshold() {
     let scratch = Scratch::new("issue4-quick");
@@ -263,14 +278,7 @@ fn issue19_static_start_from_the_last_passage_reaches_the_same_results() {
     let warm = QUICK.replace("total_cycles = 100000 ", "total_cycles = 600 ");
     let cold = warm.replace("[study]\n", "[study]\nreuse_static_start = false\n");
     assert_ne!(warm, cold);
-    let mut outs = Vec::new();
-    for (name, text) in [("warm", &warm), ("cold", &cold)] {
-        let out = scratch.dir.join(name);
-        let f = start(&scratch.write(&format!("{name}.toml"), text), &out, &[]).finish(Duration::from_secs(900));
-        assert_eq!(f.code, Some(0), "{}\n{}", f.stdout, f.stderr);
-        assert_all_clean(&f);
-        outs.push(out);
-    }
+    let outs = run_studies(&scratch, &[("warm", warm.as_str()), ("cold", cold.as_str())]);
     let (w, c) = (records(&outs[0]), records(&outs[1]));
     assert_eq!(w.len(), c.len(), "the same jump steps");
     assert!(w.len() >= 3, "{} jump steps", w.len());
@@ -315,14 +323,7 @@ fn issue19_predicted_capped_passages_stay_within_their_error_estimate() {
     let strict = capped.replace("[study]\n", "[study]\npredicted_capped_steps = 2\nprediction_tolerance = 1e-9\n");
     let capped = capped.replace("[study]\n", "[study]\npredicted_capped_steps = 0\n");
     assert_ne!(predicted, capped);
-    let mut outs = Vec::new();
-    for (name, text) in [("every", &capped), ("predicted", &predicted), ("strict", &strict)] {
-        let out = scratch.dir.join(name);
-        let f = start(&scratch.write(&format!("{name}.toml"), text), &out, &[]).finish(Duration::from_secs(1200));
-        assert_eq!(f.code, Some(0), "{}\n{}", f.stdout, f.stderr);
-        assert_all_clean(&f);
-        outs.push(out);
-    }
+    let outs = run_studies(&scratch, &[("every", capped.as_str()), ("predicted", predicted.as_str()), ("strict", strict.as_str())]);
     let (every, pred) = (records(&outs[0]), records(&outs[1]));
     assert_eq!(every.len(), pred.len());
     let flags: Vec<bool> = pred.iter().map(|r| r["predicted"] == true).collect();

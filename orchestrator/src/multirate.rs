@@ -519,6 +519,8 @@ impl Marcher {
         let nx: usize = master.soil_interface_ports.iter().map(|p| p.len).sum();
         let nf: usize = master.contact_ports.iter().map(|p| p.len).sum();
         let entries = master.soil_interface_ports.iter().filter(|p| crate::wiring::iterated(p)).map(|p| p.len).sum();
+        // The Jacobian model and the static start belong to the same interface.
+        let key = jacobian_key(sc, entries);
         // Committed interface states at t = 0 from the nodes' setup.
         let mut x0 = vec![0.0; nx];
         let mut f_last = vec![0.0; nf];
@@ -553,8 +555,8 @@ impl Marcher {
             stats: MarchStats::default(),
             jacobian_probed: false,
             entry_x: entry_x(&master.soil_interface_ports),
-            jacobian_cache: sc.jacobian_cache.clone().map(|p| (p, jacobian_key(sc, entries))),
-            static_start: sc.static_start_files.clone().map(|f| (f, jacobian_key(sc, entries))),
+            jacobian_cache: sc.jacobian_cache.clone().map(|p| (p, key)),
+            static_start: sc.static_start_files.clone().map(|f| (f, key)),
         })
     }
 

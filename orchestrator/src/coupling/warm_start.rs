@@ -13,10 +13,12 @@
 //! A passage reads the file of the last passage simulated before it and writes its own
 //! (`state/static-start-KKK.bin`), so a resumed study reads what the uninterrupted one read.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+
+use crate::error::RunError;
+use crate::results::write_atomic;
 
 /// Where a run reads the last passage's static start and keeps its own.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,15 +55,13 @@ impl KeptStaticStart {
         fits.then_some(kept)
     }
 
-    /// Write it to `path` (through a temporary file, so that a reader never sees half of it).
-    pub fn save(&self, path: &Path) -> std::io::Result<()> {
-        let bytes = bincode::serde::encode_to_vec(self, bincode::config::standard()).map_err(std::io::Error::other)?;
+    /// Write it to `path` ([`write_atomic`]: a reader never sees half of it).
+    pub fn save(&self, path: &Path) -> Result<(), RunError> {
+        let bytes = bincode::serde::encode_to_vec(self, bincode::config::standard()).map_err(|e| RunError::io(path, std::io::Error::other(e)))?;
         if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir)?;
+            std::fs::create_dir_all(dir).map_err(|e| RunError::io(dir, e))?;
         }
-        let tmp = path.with_extension("tmp");
-        std::fs::File::create(&tmp)?.write_all(&bytes)?;
-        std::fs::rename(&tmp, path)
+        write_atomic(path, &bytes)
     }
 }
 

@@ -13,15 +13,17 @@ mod common;
 fn main() {
     let section = std::env::var("TTTZ_SOIL_SECTION").unwrap_or_else(|_| "[geometry]\nx_min = -20.0\nx_max = 70.0\nelement_x = 1.0\n".into());
     let setup = common::soil_under_track(section, -20.0, 70.0, 6e-4, 6, "support_stiffness_per_area = 4.5e9\ntrack_soil_exchange = \"displacement\"\n");
-    for speculative in [false, true] {
+    // Speculative steps pass over `Z_E` twice a step: with all of it and without its
+    // negligible rows (`interface_drop_tolerance`, the default 1e-8).
+    for (speculative, drop) in [(false, 1e-8), (true, 0.0), (true, 1e-8)] {
         let mut setup = setup.clone();
-        setup.section = format!("speculative_steps = {speculative}\n{}", setup.section);
-        run(&setup, speculative);
+        setup.section = format!("speculative_steps = {speculative}\ninterface_drop_tolerance = {drop:e}\n{}", setup.section);
+        run(&setup, speculative, drop);
     }
 }
 
 /// Steps as the orchestrator drives the soil: three trials, then a commit.
-fn run(setup: &Setup, speculative: bool) {
+fn run(setup: &Setup, speculative: bool, drop: f64) {
     let n = setup.upstream[0].len;
     let t0 = Instant::now();
     let mut soil = Continuum::new(setup).expect("soil");
@@ -46,7 +48,7 @@ fn run(setup: &Setup, speculative: bool) {
     soil.current_state().unwrap();
     let step = clock.elapsed().as_secs_f64() / steps as f64;
     println!(
-        "speculative steps {speculative}: per step {:.2} ms (trial {:.3} ms each of 3, commit {:.2} ms on the main thread)",
+        "speculative steps {speculative}, interface_drop_tolerance {drop:e}: per step {:.2} ms (trial {:.3} ms each of 3, commit {:.2} ms on the main thread)",
         step * 1e3,
         trial_s / steps as f64 * 1e3,
         commit_s / steps as f64 * 1e3

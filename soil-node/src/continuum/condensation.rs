@@ -36,6 +36,7 @@ use tttz_numerics::newmark::NewmarkCoefficients;
 use tttz_numerics::sparse::spring_removal::SpringRemoval;
 use tttz_numerics::sparse::{SparseError, SparseNewmark, State};
 
+use super::interface_columns::InterfaceColumns;
 use super::SupportCoupling;
 
 /// Support points per blocked solve (bounds the scratch memory; all 244 of the default mesh in
@@ -66,12 +67,12 @@ pub struct CondensationParts {
 
 /// The heavy part, with the soil's state: `Z_E` and the increment load.
 pub struct Condensation {
-    n: usize,
     m: usize,
     /// `W`: each support point's (column, weight) pairs over the surface nodes `P` touches.
     w: Vec<Vec<(usize, f64)>>,
-    /// `Z_E = K_eff⁻¹ Eᵀ`, `n x nodes` column-major, in f32; `Z_Eᵀ r` of the current state.
-    z: Vec<f32>,
+    /// `Z_E = K_eff⁻¹ Eᵀ` in f32, its negligible rows dropped (`interface_drop_tolerance`);
+    /// `Z_Eᵀ r` of the current state.
+    z: InterfaceColumns,
     zr: Vec<f64>,
     /// The increment load `r = h - K_eff u₀` of the current state, when `valid`.
     r: Vec<f64>,
@@ -98,20 +99,6 @@ pub struct Prepared {
     pub pu: Vec<f64>,
     pub pv: Vec<f64>,
     pub pa: Vec<f64>,
-}
-
-/// `Σ a_i b_i` in f64, eight partial sums (vectorised; one sum is bound by add latency).
-fn dot_f32_f64(a: &[f32], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 8];
-    let (ac, bc) = (a.chunks_exact(8), b.chunks_exact(8));
-    let (ar, br) = (ac.remainder(), bc.remainder());
-    for (x, y) in ac.zip(bc) {
-        for q in 0..8 {
-            acc[q] += x[q] as f64 * y[q];
-        }
-    }
-    let tail: f64 = ar.iter().zip(br).map(|(&x, &y)| x as f64 * y).sum();
-    acc.iter().sum::<f64>() + tail
 }
 
 pub(super) fn project(p: &SupportCoupling, u: &[f64]) -> f64 {
@@ -206,11 +193,12 @@ impl Condensation {
     /// removed; else `Z_E` corrected by the Woodbury identity, whose `Y = K_eff,b⁻¹ U` is made
     /// of `Z_E`'s columns (each removed spring's weights over the interface nodes), and `S`,
     /// `G` formed anew (a few seconds at most on the default mesh against 10 s for a new setup). None if
-    /// the parts do not fit.
-    pub fn of_system(p: CondensationParts, newmark: &mut SparseNewmark, supports: &[SupportCoupling]) -> Result<Option<(Self, InterfaceResponse)>, SparseError> {
+    /// the parts do not fit. `Z_E` keeps its entries from `drop_tolerance` of each column's
+    /// largest up ([`InterfaceColumns`]).
+    pub fn of_system(p: CondensationParts, newmark: &mut SparseNewmark, supports: &[SupportCoupling], drop_tolerance: f64) -> Result<Option<(Self, InterfaceResponse)>, SparseError> {
         let n = newmark.dofs();
         if newmark.removed_springs().is_empty() {
-            return Ok(Self::from_parts(p, n, supports));
+            return Ok(Self::from_parts(p, n, supports, drop_tolerance));
         }
         let nodes = Self::interface_nodes(supports);
         let ne = nodes.len();
@@ -237,22 +225,34 @@ impl Condensation {
         let (s, g) = Self::responses(&p.w, &nodes, &z, &rz, n);
         tracing::info!(seconds = clock.elapsed().as_secs_f64(), removed = newmark.removed_springs().len(), "soil interface corrected for the voids");
         Ok(Some((
-            Condensation { n, m: supports.len(), w: p.w, z: z.iter().map(|&v| v as f32).collect(), zr: vec![0.0; ne], r: vec![0.0; n], valid: false },
+            Condensation { m: supports.len(), w: p.w, z: Self::dropped(&z, n, drop_tolerance), zr: vec![0.0; ne], r: vec![0.0; n], valid: false },
             InterfaceResponse { m: supports.len(), s, g, dv_du: p.dv_du, da_du: p.da_du, prepared: None },
         )))
     }
 
+    /// `Z_E` without the entries below `tolerance` of their column's largest, and what that kept.
+    fn dropped<T: Copy + Into<f64>>(z: &[T], n: usize, tolerance: f64) -> InterfaceColumns {
+        let kept = InterfaceColumns::new(z, n, tolerance);
+        tracing::info!(tolerance, kept = kept.stored() as f64 / z.len().max(1) as f64, "soil interface columns without their negligible rows");
+        kept
+    }
+
     /// The condensation from kept parts, if they fit `n` DOFs and these support points.
-    fn from_parts(p: CondensationParts, n: usize, supports: &[SupportCoupling]) -> Option<(Self, InterfaceResponse)> {
+    fn from_parts(p: CondensationParts, n: usize, supports: &[SupportCoupling], drop_tolerance: f64) -> Option<(Self, InterfaceResponse)> {
         let m = supports.len();
         let ne = Self::interface_nodes(supports).len();
         if p.n != n || p.w.len() != m || p.z.len() != n * ne || p.s.len() != m * m || p.g.len() != m * m {
             return None;
         }
         Some((
-            Condensation { n, m, w: p.w, z: p.z, zr: vec![0.0; ne], r: vec![0.0; n], valid: false },
+            Condensation { m, w: p.w, z: Self::dropped(&p.z, n, drop_tolerance), zr: vec![0.0; ne], r: vec![0.0; n], valid: false },
             InterfaceResponse { m, s: p.s, g: p.g, dv_du: p.dv_du, da_du: p.da_du, prepared: None },
         ))
+    }
+
+    /// The fraction of `Z_E`'s entries kept ([`InterfaceColumns`]).
+    pub fn kept_fraction(&self) -> f64 {
+        self.z.stored() as f64 / (self.z.rows() * self.z.columns()).max(1) as f64
     }
 
     /// The increment load of the current state, when computed.
@@ -290,9 +290,8 @@ impl Condensation {
     }
 
     fn prepare_from_load(&mut self, supports: &[SupportCoupling], s0: &State) -> Prepared {
-        let n = self.n;
         for (c, zr) in self.zr.iter_mut().enumerate() {
-            *zr = dot_f32_f64(&self.z[c * n..(c + 1) * n], &self.r);
+            *zr = self.z.dot(c, &self.r);
         }
         let m = self.m;
         let mut p = Prepared { y0: vec![0.0; m], pu: vec![0.0; m], pv: vec![0.0; m], pa: vec![0.0; m] };
@@ -313,12 +312,9 @@ impl Condensation {
                 q[c] += wt * gi;
             }
         }
-        let n = self.n;
         for (c, &qc) in q.iter().enumerate() {
             if qc != 0.0 {
-                for (d, &zc) in du.iter_mut().zip(&self.z[c * n..(c + 1) * n]) {
-                    *d += zc as f64 * qc;
-                }
+                self.z.add_scaled(c, qc, du);
             }
         }
     }

@@ -23,6 +23,7 @@ mod absorbing_boundary;
 mod assembly;
 pub mod condensation;
 mod core;
+pub mod interface_columns;
 pub mod mesh;
 mod plan;
 pub mod section;
@@ -82,6 +83,8 @@ pub struct Continuum {
     speculative_steps: bool,
     /// How the interface is condensed, for the node's notes.
     condensation_note: &'static str,
+    /// The fraction of `Z_E` kept (`interface_drop_tolerance`), when condensed in full.
+    interface_kept: Option<f64>,
     /// The step the worker computes ahead of the partners, if any.
     speculation: Option<Speculation>,
     /// The support forces and time of the last accepted step (and of the one before, if it
@@ -180,7 +183,7 @@ impl Continuum {
                 let voids: Vec<(usize, f64)> = removed_springs.iter().map(|&(i, k, c)| (i, k + c1 * c)).collect();
                 (None, InterfaceResponse::of_base_response(parts, &supports, &voids).map_err(soil_error)?)
             }
-            Some(parts) => match Condensation::of_system(parts, &mut newmark, &supports).map_err(soil_error)? {
+            Some(parts) => match Condensation::of_system(parts, &mut newmark, &supports, s.interface_drop_tolerance).map_err(soil_error)? {
                 Some((c, r)) => (Some(c), Some(r)),
                 None => (None, None),
             },
@@ -210,6 +213,7 @@ impl Continuum {
         let supports: Arc<[SupportCoupling]> = supports.into();
         let coefficients = *newmark.coefficients();
         let full = condensation.is_some();
+        let interface_kept = condensation.as_ref().map(Condensation::kept_fraction);
         let core = Core {
             mesh: mesh.clone(),
             supports: supports.clone(),
@@ -229,6 +233,7 @@ impl Continuum {
             areas: port.areas.clone(),
             mesh,
             core: Worker::new(core, "soil-step"),
+            interface_kept,
             dofs: n,
             coefficients,
             supports,
@@ -255,6 +260,12 @@ impl Continuum {
             y: vec![0.0; port.len],
             yv: vec![0.0; port.len],
         })
+    }
+
+    /// The fraction of `Z_E`'s entries the interface condensation keeps
+    /// (`interface_drop_tolerance`), when it holds `Z_E`.
+    pub fn interface_kept(&self) -> Option<f64> {
+        self.interface_kept
     }
 
     pub fn dofs(&self) -> usize {
@@ -315,13 +326,14 @@ impl Solver for Continuum {
             outputs,
             initial_output: vec![0.0; self.interface_len() + ne],
             notes: vec![format!(
-                "{} nodes, {} hexahedra, {} DOFs; {} support points on the mesh, {} beyond its ends on the outside ground; interface condensation {}, speculative steps {}",
+                "{} nodes, {} hexahedra, {} DOFs; {} support points on the mesh, {} beyond its ends on the outside ground; interface condensation {}{}, speculative steps {}",
                 self.mesh.nodes.len(),
                 ne,
                 self.dofs(),
                 self.supports.len(),
                 self.outside.len(),
                 self.condensation_note,
+                self.interface_kept.map_or(String::new(), |k| format!(" ({:.1}% of Z_E kept)", 100.0 * k)),
                 if self.speculative_steps { "on" } else { "off" }
             )],
         }

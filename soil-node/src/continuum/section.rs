@@ -126,6 +126,13 @@ pub struct ContinuumSection {
     /// solution, measured: `cargo bench -p soil-node --bench step_factor_drop`; over steps:
     /// `dropped_factor_steps_match_double_precision`).
     pub factor_drop_tolerance: f64,
+    /// Drop the entries of `Z_E`'s columns (the interface condensation's step response to a
+    /// unit load at each interface node) below this fraction of their column's largest
+    /// ([`super::interface_columns`]); 0 keeps them all. The columns decay fast away from
+    /// their node, for the reason the factor does: on the default mesh 1e-8 keeps 7.6% of
+    /// `Z_E`, and the two passes over it per speculative step read a tenth of the memory
+    /// (README "Benchmarks": the soil's step and the default study's results with 0 and 1e-8).
+    pub interface_drop_tolerance: f64,
     /// With f32 factors kept whole (`factor_precision = "single"`, `factor_drop_tolerance =
     /// 0`), hold the step and static factors one at a time: the one a solve does not use waits
     /// in a temporary file (unlinked at once, so its space is freed when the node exits, also
@@ -228,6 +235,7 @@ impl Default for ContinuumSection {
             step_precision: Precision::Single,
             factor_precision: Precision::Double,
             factor_drop_tolerance: 1e-8,
+            interface_drop_tolerance: 1e-8,
             idle_factor_on_disk: true,
             speculative_steps: true,
             setup_cache: None,
@@ -264,6 +272,9 @@ impl ContinuumSection {
         }
         section::positive("soil.outside.stiffness_per_area", self.outside.stiffness_per_area)?;
         section::non_negative("soil.outside.damping_per_area", self.outside.damping_per_area)?;
+        if !(0.0..=1e-4).contains(&self.interface_drop_tolerance) {
+            return Err(SolverError::config("soil.interface_drop_tolerance", format!("{} must be between 0 (keep all of Z_E) and 1e-4", self.interface_drop_tolerance)));
+        }
         if !(0.0..=1e-4).contains(&self.factor_drop_tolerance) {
             return Err(SolverError::config("soil.factor_drop_tolerance", format!("{} must be between 0 (keep the whole factor) and 1e-4 (the error grows with it: 1.7e-4 of the solution at 1e-4)", self.factor_drop_tolerance)));
         }

@@ -354,6 +354,72 @@ fn speculative_steps_equal_the_direct_step() {
     assert!(state_worst <= 5e-7 && stress_worst <= 5e-7 && record_worst <= 5e-7, "state {state_worst:e}, stress {stress_worst:e}, records {record_worst:e}");
 }
 
+/// `Z_E` without its negligible rows (`interface_drop_tolerance`) steps as the whole `Z_E`
+/// does: a 24 m soil under three lines of support points, speculative steps driven as the
+/// orchestrator drives them (three trials a window, then the commit) by support forces that
+/// move along the track. At the default 1e-8 (16% of `Z_E` kept on this short mesh) the
+/// interface displacement, the state and the stresses stay within 1e-7 of the whole `Z_E`'s
+/// (relative to their largest; measured 6e-9 to 1.2e-8), the interface velocity within 5e-7
+/// (1.7e-7); at 1e-5 (6.5% kept) they move by 3e-6 to 3e-4: the error follows the tolerance.
+#[test]
+fn dropped_interface_rows_keep_the_steps() {
+    let points: Vec<[f64; 3]> = (0..36).flat_map(|i| [-1.2, 0.0, 1.2].map(|y| [0.6 + 0.63 * i as f64, y, 0.0])).collect();
+    let np = points.len();
+    let make = |tolerance: f64| {
+        let section = format!("interface_drop_tolerance = {tolerance:e}\nstep_precision = \"double\"\n[geometry]\nx_min = 0.0\nx_max = 24.0\nelement_x = 1.0\nwedge_start = 3.0\nwedge_end = 12.0\n");
+        let mut st = setup(&section, points.clone(), vec![0.63 * 1.2; np]);
+        st.interfaces = "support_stiffness_per_area = 1.0e9\ntrack_soil_exchange = \"displacement\"\n".into();
+        Continuum::new(&st).unwrap()
+    };
+    let mut soils = [make(0.0), make(1e-8), make(1e-5)];
+    let kept: Vec<f64> = soils.iter().map(|s| s.interface_kept().unwrap()).collect();
+    assert_eq!(kept[0], 1.0);
+    assert!(kept[1] < 0.6 && kept[2] < kept[1], "the columns decay away from their nodes: kept {kept:?}");
+    let ne = soils[0].mesh.elements.len();
+    let mut outs = vec![vec![0.0; 2 * np + ne]; 3];
+    // A wheel-like load moving at 80 m/s, the displacement the track hands the soil.
+    let input_at = |t: f64, iteration: usize| -> Vec<f64> {
+        let w = |x: f64| 1e-4 * (-((x - 2.0 - 80.0 * t) / 1.5).powi(2)).exp() * (1.0 + 0.01 * iteration as f64);
+        let u: Vec<f64> = points.iter().map(|p| w(p[0])).collect();
+        u.iter().copied().chain(u.iter().map(|x| 10.0 * x)).collect()
+    };
+    let (mut worst, mut scale) = ([[0.0f64; 4]; 3], [0.0f64; 4]);
+    for step in 0..=20 {
+        let (t, dt) = (step as f64 * 1e-3, if step == 0 { 0.0 } else { 1e-3 });
+        for iteration in 0..3 {
+            let input = input_at(t, iteration);
+            for (soil, out) in soils.iter_mut().zip(outs.iter_mut()) {
+                soil.trial(t, dt, &input, out).unwrap();
+            }
+            for (q, range) in [(0..np), (np..2 * np)].into_iter().enumerate() {
+                for i in range {
+                    scale[q] = scale[q].max(outs[0][i].abs());
+                    for k in 1..3 {
+                        worst[k][q] = worst[k][q].max((outs[0][i] - outs[k][i]).abs());
+                    }
+                }
+            }
+        }
+        for soil in soils.iter_mut() {
+            soil.commit().unwrap();
+        }
+        let u: Vec<Vec<f64>> = soils.iter_mut().map(|s| s.current_state().unwrap().u.clone()).collect();
+        let stress: Vec<Vec<f64>> = soils.iter_mut().map(|s| s.accepted_stress().unwrap().to_vec()).collect();
+        scale[2] = scale[2].max(u[0].iter().fold(0.0, |m, x| m.max(x.abs())));
+        scale[3] = scale[3].max(stress[0].iter().fold(0.0, |m, x| m.max(x.abs())));
+        for k in 1..3 {
+            worst[k][2] = worst[k][2].max(u[0].iter().zip(&u[k]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+            worst[k][3] = worst[k][3].max(stress[0].iter().zip(&stress[k]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+        }
+    }
+    let relative: Vec<[f64; 4]> = worst.iter().map(|w| std::array::from_fn(|q| w[q] / scale[q])).collect();
+    println!("Z_E kept {kept:?}; against the whole Z_E (interface displacement, velocity, state, stress): 1e-8 {:?}, 1e-5 {:?}", relative[1], relative[2]);
+    // The velocity is the Newmark update of the displacement: its error is the displacement's
+    // relative to the step's change (the speculative steps' test allows 5e-7 for the same).
+    assert!(relative[1][0] <= 1e-7 && relative[1][1] <= 5e-7 && relative[1][2] <= 1e-7 && relative[1][3] <= 1e-7, "1e-8: {:?}", relative[1]);
+    assert!(relative[2].iter().zip(&relative[1]).all(|(a, b)| a >= b), "the error grows with the tolerance: {relative:?}");
+}
+
 /// The base system's areas: the track's areas with voids in contact when it gives them,
 /// else the nearest supported area on the void's line.
 #[test]

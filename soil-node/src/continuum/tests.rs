@@ -271,6 +271,32 @@ fn single_factors_equal_double_factors() {
     assert!(fast.steps.0 <= 1e-5 && fast.steps.1 <= 1e-5, "single-precision steps: {:?}", fast.steps);
 }
 
+/// One window as the orchestrator drives the soil: three trials at step `step`'s time (1 ms
+/// steps, the static start at step 0) on `input_at(t, iteration)`, then the commit. Keeps the
+/// largest interface displacement and velocity of soil 0 (`scale`) and how far each soil's are
+/// from soil 0's (`worst[k]`).
+fn drive_window(soils: &mut [Continuum], outs: &mut [Vec<f64>], np: usize, step: usize, input_at: &dyn Fn(f64, usize) -> Vec<f64>, worst: &mut [[f64; 2]], scale: &mut [f64; 2]) {
+    let (t, dt) = (step as f64 * 1e-3, if step == 0 { 0.0 } else { 1e-3 });
+    for iteration in 0..3 {
+        let input = input_at(t, iteration);
+        for (soil, out) in soils.iter_mut().zip(outs.iter_mut()) {
+            soil.trial(t, dt, &input, out).unwrap();
+        }
+        // Displacement and velocity, each against its own scale.
+        for (q, range) in [(0..np), (np..2 * np)].into_iter().enumerate() {
+            for i in range {
+                scale[q] = scale[q].max(outs[0][i].abs());
+                for k in 1..soils.len() {
+                    worst[k][q] = worst[k][q].max((outs[0][i] - outs[k][i]).abs());
+                }
+            }
+        }
+    }
+    for soil in soils.iter_mut() {
+        soil.commit().unwrap();
+    }
+}
+
 /// Speculative steps (the default) give the direct step's results: a static start, then
 /// windows of three trials each committed without an explicit accept (as the orchestrator
 /// drives the soil), a checkpoint, two steps, a restore and the two steps again. The
@@ -293,32 +319,16 @@ fn speculative_steps_equal_the_direct_step() {
     let mut soils = [make(false, false), make(true, true)];
     assert!(soils[1].speculative_steps && !soils[0].speculative_steps);
     let ne = soils[0].mesh.elements.len();
-    let mut outs = [vec![0.0; 2 * np + ne], vec![0.0; 2 * np + ne]];
+    let mut outs = vec![vec![0.0; 2 * np + ne]; 2];
     let input_at = |t: f64, iteration: usize| -> Vec<f64> {
         (0..2 * np)
             .map(|i| 1e-4 * (1.0 + ((i as f64 + 1.0) * 0.7 * t * 1e3 + iteration as f64 * 0.3).sin()) * if i >= np { 5.0 } else { 1.0 })
             .collect()
     };
-    let (mut worst, mut scale) = ([0.0f64; 2], [0.0f64; 2]);
+    let (mut worst, mut scale) = ([[0.0f64; 2]; 2], [0.0f64; 2]);
     let (mut state_worst, mut stress_worst): (f64, f64) = (0.0, 0.0);
     let mut window = |soils: &mut [Continuum; 2], step: usize| {
-        let (t, dt) = (step as f64 * 1e-3, if step == 0 { 0.0 } else { 1e-3 });
-        for iteration in 0..3 {
-            let input = input_at(t, iteration);
-            for (soil, out) in soils.iter_mut().zip(outs.iter_mut()) {
-                soil.trial(t, dt, &input, out).unwrap();
-            }
-            // Displacement and velocity, each against its own scale.
-            for (q, range) in [(0..np), (np..2 * np)].into_iter().enumerate() {
-                for i in range {
-                    worst[q] = worst[q].max((outs[0][i] - outs[1][i]).abs());
-                    scale[q] = scale[q].max(outs[0][i].abs());
-                }
-            }
-        }
-        for soil in soils.iter_mut() {
-            soil.commit().unwrap();
-        }
+        drive_window(soils, &mut outs, np, step, &input_at, &mut worst, &mut scale);
         let [a, b] = soils;
         let (sa, sb) = (a.current_state().unwrap().clone(), b.current_state().unwrap().clone());
         let u_scale = sa.u.iter().map(|x| x.abs()).fold(0.0, f64::max);
@@ -348,7 +358,7 @@ fn speculative_steps_equal_the_direct_step() {
         let s = a.values.iter().fold(0.0, |m: f64, x| m.max(x.abs()));
         record_worst = record_worst.max(a.values.iter().zip(&b.values).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / s);
     }
-    let (du, dv) = (worst[0] / scale[0], worst[1] / scale[1]);
+    let (du, dv) = (worst[1][0] / scale[0], worst[1][1] / scale[1]);
     println!("speculative vs direct soil (relative): interface displacement {du:.2e}, velocity {dv:.2e}; state {state_worst:.2e}, stress {stress_worst:.2e}, records {record_worst:.2e}");
     assert!(du <= 5e-7 && dv <= 5e-7, "interface outputs differ by {du:e} (displacement), {dv:e} (velocity)");
     assert!(state_worst <= 5e-7 && stress_worst <= 5e-7 && record_worst <= 5e-7, "state {state_worst:e}, stress {stress_worst:e}, records {record_worst:e}");
@@ -383,36 +393,21 @@ fn dropped_interface_rows_keep_the_steps() {
         let u: Vec<f64> = points.iter().map(|p| w(p[0])).collect();
         u.iter().copied().chain(u.iter().map(|x| 10.0 * x)).collect()
     };
-    let (mut worst, mut scale) = ([[0.0f64; 4]; 3], [0.0f64; 4]);
+    // Interface displacement and velocity; state and stress.
+    let (mut worst, mut scale) = ([[0.0f64; 2]; 3], [0.0f64; 2]);
+    let (mut inner, mut inner_scale) = ([[0.0f64; 2]; 3], [0.0f64; 2]);
     for step in 0..=20 {
-        let (t, dt) = (step as f64 * 1e-3, if step == 0 { 0.0 } else { 1e-3 });
-        for iteration in 0..3 {
-            let input = input_at(t, iteration);
-            for (soil, out) in soils.iter_mut().zip(outs.iter_mut()) {
-                soil.trial(t, dt, &input, out).unwrap();
-            }
-            for (q, range) in [(0..np), (np..2 * np)].into_iter().enumerate() {
-                for i in range {
-                    scale[q] = scale[q].max(outs[0][i].abs());
-                    for k in 1..3 {
-                        worst[k][q] = worst[k][q].max((outs[0][i] - outs[k][i]).abs());
-                    }
-                }
-            }
-        }
-        for soil in soils.iter_mut() {
-            soil.commit().unwrap();
-        }
+        drive_window(&mut soils, &mut outs, np, step, &input_at, &mut worst, &mut scale);
         let u: Vec<Vec<f64>> = soils.iter_mut().map(|s| s.current_state().unwrap().u.clone()).collect();
         let stress: Vec<Vec<f64>> = soils.iter_mut().map(|s| s.accepted_stress().unwrap().to_vec()).collect();
-        scale[2] = scale[2].max(u[0].iter().fold(0.0, |m, x| m.max(x.abs())));
-        scale[3] = scale[3].max(stress[0].iter().fold(0.0, |m, x| m.max(x.abs())));
+        inner_scale[0] = inner_scale[0].max(u[0].iter().fold(0.0, |m, x| m.max(x.abs())));
+        inner_scale[1] = inner_scale[1].max(stress[0].iter().fold(0.0, |m, x| m.max(x.abs())));
         for k in 1..3 {
-            worst[k][2] = worst[k][2].max(u[0].iter().zip(&u[k]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
-            worst[k][3] = worst[k][3].max(stress[0].iter().zip(&stress[k]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+            inner[k][0] = inner[k][0].max(u[0].iter().zip(&u[k]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+            inner[k][1] = inner[k][1].max(stress[0].iter().zip(&stress[k]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
         }
     }
-    let relative: Vec<[f64; 4]> = worst.iter().map(|w| std::array::from_fn(|q| w[q] / scale[q])).collect();
+    let relative: Vec<[f64; 4]> = (0..3).map(|k| [worst[k][0] / scale[0], worst[k][1] / scale[1], inner[k][0] / inner_scale[0], inner[k][1] / inner_scale[1]]).collect();
     println!("Z_E kept {kept:?}; against the whole Z_E (interface displacement, velocity, state, stress): 1e-8 {:?}, 1e-5 {:?}", relative[1], relative[2]);
     // The velocity is the Newmark update of the displacement: its error is the displacement's
     // relative to the step's change (the speculative steps' test allows 5e-7 for the same).

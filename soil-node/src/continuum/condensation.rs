@@ -233,7 +233,7 @@ impl Condensation {
     /// `Z_E` without the entries below `tolerance` of their column's largest, and what that kept.
     fn dropped<T: Copy + Into<f64>>(z: &[T], n: usize, tolerance: f64) -> InterfaceColumns {
         let kept = InterfaceColumns::new(z, n, tolerance);
-        tracing::info!(tolerance, kept = kept.stored() as f64 / z.len().max(1) as f64, "soil interface columns without their negligible rows");
+        tracing::info!(tolerance, kept = kept.kept_fraction(), "soil interface columns without their negligible rows");
         kept
     }
 
@@ -252,7 +252,7 @@ impl Condensation {
 
     /// The fraction of `Z_E`'s entries kept ([`InterfaceColumns`]).
     pub fn kept_fraction(&self) -> f64 {
-        self.z.stored() as f64 / (self.z.rows() * self.z.columns()).max(1) as f64
+        self.z.kept_fraction()
     }
 
     /// The increment load of the current state, when computed.

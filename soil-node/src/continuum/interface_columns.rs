@@ -11,14 +11,14 @@
 //!
 //! What a dropped entry changes: `(Z_Eᵀ r)_c` by at most `τ max|Z_E[:, c]| Σ|r_i|` over the
 //! dropped rows, with `τ` the tolerance; the f32 entries kept already round by 6e-8 of
-//! themselves. Measured on the default study: README "Benchmarks".
+//! themselves. Measured on the default study: README "The default study (measured)".
 
 /// Rows between two kept entries of a column up to which they stay in one run: a run's start
 /// and length cost about as much as this many values read.
 const RUN_GAP: usize = 32;
 
 /// Columns of `n` rows, each as runs of consecutive rows: the entries of a run in f32.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct InterfaceColumns {
     n: usize,
     /// Column `c`'s runs are `runs[run_start[c]..run_start[c + 1]]`, each `(first row, offset
@@ -67,17 +67,18 @@ impl InterfaceColumns {
         self.values.extend(column[first..end].iter().map(|&v| v.into() as f32));
     }
 
-    pub fn rows(&self) -> usize {
-        self.n
-    }
-
     pub fn columns(&self) -> usize {
         self.run_start.len().saturating_sub(1)
     }
 
-    /// Entries stored, of `rows x columns`.
+    /// Entries stored, of `n x columns`.
     pub fn stored(&self) -> usize {
         self.values.len()
+    }
+
+    /// The fraction of the `n x columns` entries stored.
+    pub fn kept_fraction(&self) -> f64 {
+        self.stored() as f64 / (self.n * self.columns()).max(1) as f64
     }
 
     fn runs_of(&self, c: usize) -> impl Iterator<Item = (usize, &[f32])> {

@@ -131,7 +131,8 @@ pub struct ContinuumSection {
     /// ([`super::interface_columns`]); 0 keeps them all. The columns decay fast away from
     /// their node, for the reason the factor does: on the default mesh 1e-8 keeps 7.6% of
     /// `Z_E`, and the two passes over it per speculative step read a tenth of the memory
-    /// (README "Benchmarks": the soil's step and the default study's results with 0 and 1e-8).
+    /// (README "The default study (measured)": the default study's results and the soil's
+    /// calls with 0 and 1e-8; "Benchmarks": the `soil_step` bench).
     pub interface_drop_tolerance: f64,
     /// With f32 factors kept whole (`factor_precision = "single"`, `factor_drop_tolerance =
     /// 0`), hold the step and static factors one at a time: the one a solve does not use waits

@@ -105,6 +105,8 @@ pub struct MarchStats {
     /// The entries probed this run (all of them, those near the voids that changed, or 0 when
     /// the model was read).
     pub jacobian_probed_entries: usize,
+    /// The fraction of `(I - J0)⁻¹ - I` a pass applies (`jacobian_drop_tolerance`).
+    pub jacobian_kept_fraction: f64,
     /// Track-soil iterations of the static start, and whether it started from the last
     /// passage's (`[study] reuse_static_start`).
     pub static_start_iterations: usize,
@@ -664,17 +666,18 @@ impl Marcher {
         self.jacobian_probed = true;
         let voids = track_voids(g.track.info());
         let radius = self.ts.settings.jacobian_void_radius;
-        let kept = self.jacobian_cache.as_ref().and_then(|(path, key)| JacobianModel::load(path, *key, m));
+        let kept = self.jacobian_cache.as_ref().and_then(|(path, key)| JacobianModel::load(path, *key, m, self.ts.settings.jacobian_drop_tolerance));
         // Which columns to probe: none if the kept model's voids are these, those near the
         // voids that changed, or all without a kept model.
         let (mut model, columns) = match kept {
             Some((model, p)) => {
                 let columns = if radius > 0.0 { model.columns_near_changed_voids(&self.entry_x, &voids, radius) } else { Vec::new() };
                 if columns.is_empty() {
+                    self.stats.jacobian_kept_fraction = p.kept_fraction();
                     self.ts.preconditioner = Some(p);
                     self.stats.jacobian_seconds = started.elapsed().as_secs_f64();
                     self.stats.jacobian_entries = m;
-                    tracing::info!(entries = m, seconds = self.stats.jacobian_seconds, "track-soil Jacobian read from the study's cache");
+                    tracing::info!(entries = m, kept = self.stats.jacobian_kept_fraction, seconds = self.stats.jacobian_seconds, "track-soil Jacobian read from the study's cache");
                     return Ok(());
                 }
                 (model, columns)
@@ -724,7 +727,7 @@ impl Marcher {
         }
         self.clock.time(Role::Track, || g.track.rollback(w.step0, w.t0))?;
         model.set_voids(voids);
-        self.ts.preconditioner = model.preconditioner();
+        self.ts.preconditioner = model.preconditioner(self.ts.settings.jacobian_drop_tolerance);
         if let (Some((path, key)), Some(p)) = (&self.jacobian_cache, &self.ts.preconditioner) {
             let saved = path.parent().map_or(Ok(()), std::fs::create_dir_all).and_then(|_| model.save(p, path, *key));
             if let Err(e) = saved {
@@ -734,10 +737,11 @@ impl Marcher {
         self.stats.jacobian_seconds = started.elapsed().as_secs_f64();
         self.stats.jacobian_probed_entries = probes;
         match &self.ts.preconditioner {
-            Some(_) => {
+            Some(p) => {
                 self.stats.jacobian_entries = m;
+                self.stats.jacobian_kept_fraction = p.kept_fraction();
                 let what = if full { "track-soil Jacobian probed" } else { "track-soil Jacobian probed again near the voids that changed" };
-                tracing::info!(entries = m, probed = probes, voids = model.voids().len(), seconds = self.stats.jacobian_seconds, "{what}");
+                tracing::info!(entries = m, probed = probes, voids = model.voids().len(), kept = p.kept_fraction(), seconds = self.stats.jacobian_seconds, "{what}");
             }
             None => tracing::warn!(entries = m, "the probed track-soil Jacobian leaves I - J0 singular; the interface iterates without it"),
         }

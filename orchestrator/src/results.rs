@@ -189,6 +189,9 @@ pub struct IterationSummary {
     pub jacobian_entries: usize,
     pub jacobian_seconds: f64,
     pub jacobian_probed_entries: usize,
+    /// The fraction of the preconditioner `(I - J0)⁻¹ - I` a pass applies
+    /// (`jacobian_drop_tolerance`).
+    pub jacobian_kept_fraction: f64,
     /// Track-soil: the static start's iterations, and whether it began at the last passage's
     /// (`[study] reuse_static_start`).
     pub static_start_iterations: usize,
@@ -207,6 +210,7 @@ impl IterationSummary {
             jacobian_entries: 0,
             jacobian_seconds: 0.0,
             jacobian_probed_entries: 0,
+            jacobian_kept_fraction: 0.0,
             static_start_iterations: 0,
             static_start_warm: false,
         }

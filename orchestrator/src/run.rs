@@ -143,7 +143,7 @@ pub fn run_passage(scenario: &Scenario, options: &RunOptions, hook: Option<&mut 
             }
             if scenario.node(Role::Soil).is_some() {
                 let mut ts = IterationSummary::new(scenario.track_soil.scheme.as_str(), &stats.track_soil);
-                (ts.jacobian_entries, ts.jacobian_seconds, ts.jacobian_probed_entries) = (stats.jacobian_entries, stats.jacobian_seconds, stats.jacobian_probed_entries);
+                (ts.jacobian_entries, ts.jacobian_seconds, ts.jacobian_probed_entries, ts.jacobian_kept_fraction) = (stats.jacobian_entries, stats.jacobian_seconds, stats.jacobian_probed_entries, stats.jacobian_kept_fraction);
                 (ts.static_start_iterations, ts.static_start_warm) = (stats.static_start_iterations, stats.static_start_warm);
                 summary.track_soil = Some(ts);
             }

@@ -516,6 +516,8 @@ mod tests {
         assert_eq!(e.field, "coupling.contact.jacobian", "{e}");
         let e = parse(&format!("{MINIMAL}[coupling.track_soil]\njacobian = \"probed\"\njacobian_void_radius = -1.0\n")).unwrap_err();
         assert_eq!(e.field, "coupling.track_soil.jacobian_void_radius", "{e}");
+        let e = parse(&format!("{MINIMAL}[coupling.track_soil]\njacobian = \"probed\"\njacobian_drop_tolerance = 0.5\n")).unwrap_err();
+        assert_eq!(e.field, "coupling.track_soil.jacobian_drop_tolerance", "{e}");
     }
 
     #[test]

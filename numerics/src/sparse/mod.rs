@@ -16,6 +16,7 @@
 
 pub mod cholesky;
 pub mod csc;
+pub mod dropped_columns;
 pub mod envelope;
 pub mod error;
 pub mod newmark;
@@ -28,6 +29,7 @@ pub mod spring_removal;
 mod test_matrices;
 
 pub use cholesky::{Cholesky, FactorValues, FactorValuesRef, Precision};
+pub use dropped_columns::DroppedColumns;
 pub use csc::{linear_combination, mul, mul_symmetric, Csc, Symmetric32, Triplets};
 pub use error::SparseError;
 pub use newmark::{FactorSetup, KeptFactorRefs, KeptFactors, RemovedSpring, SparseNewmark, State};

@@ -92,6 +92,12 @@ pub enum Jacobian {
 /// (5.9 s); with the first passage's model, probed without voids, 3.921.
 pub const JACOBIAN_VOID_RADIUS: f64 = 3.0;
 
+/// `jacobian_drop_tolerance`'s default. Measured on the default passage's (README "Benchmarks"):
+/// the default interface keeps 5.6% of its 2,136² entries at 1e-7, and an apply takes 68 µs
+/// instead of 1.7 ms (`cargo bench -p orchestrator --bench preconditioner` on the default
+/// study's model), with the passes per soil step unchanged.
+pub const JACOBIAN_DROP_TOLERANCE: f64 = 1e-7;
+
 /// What to do when an instant does not converge within `max_iterations`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -146,6 +152,11 @@ pub struct CouplingSettings {
     /// of the interface entries within this distance along the track of a void that opened or
     /// closed, m; 0 keeps the first passage's model for all ([`preconditioner::JacobianModel`]).
     pub jacobian_void_radius: f64,
+    /// Track-soil only, with `jacobian = "probed"`: a pass applies `(I - J0)⁻¹ - I` without the
+    /// entries below this fraction of their column's largest ([`preconditioner::Preconditioner`]);
+    /// 0 applies all of it. It changes the iterates by far less than the model's own error,
+    /// not the fixed point.
+    pub jacobian_drop_tolerance: f64,
 }
 
 impl Default for CouplingSettings {
@@ -165,6 +176,7 @@ impl Default for CouplingSettings {
             aitken_carry: true,
             jacobian: Jacobian::None,
             jacobian_void_radius: JACOBIAN_VOID_RADIUS,
+            jacobian_drop_tolerance: JACOBIAN_DROP_TOLERANCE,
         }
     }
 }
@@ -210,6 +222,9 @@ impl CouplingSettings {
         }
         if !(self.contact_forcing >= 0.0 && self.contact_forcing < 1.0) {
             return bad("contact_forcing", "must be in [0, 1)");
+        }
+        if !(self.jacobian_drop_tolerance >= 0.0 && self.jacobian_drop_tolerance <= 1e-3) {
+            return bad("jacobian_drop_tolerance", "must be in [0, 1e-3] (a fraction of a column's largest entry)");
         }
         if !(self.jacobian_void_radius >= 0.0 && self.jacobian_void_radius.is_finite()) {
             return bad("jacobian_void_radius", "must be a finite distance >= 0, m");

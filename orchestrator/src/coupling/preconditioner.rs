@@ -15,15 +15,26 @@ use std::io::{Read, Write};
 use std::path::Path;
 
 use faer::linalg::solvers::DenseSolveCore;
+use tttz_numerics::sparse::DroppedColumns;
 
-/// `(I - J0)⁻¹` over the iterated entries of an interface vector (unscaled), column-major,
-/// in single precision: the model's own error is far larger, and the matrix is streamed once
-/// per pass (the default interface's 2,136² entries: 18 MB instead of 36, which left a tenth
-/// of a default passage in the orchestrator's products).
+/// `(I - J0)⁻¹` over the iterated entries of an interface vector (unscaled).
+///
+/// A pass applies it as `I` plus `(I - J0)⁻¹ - I` without that part's negligible entries
+/// ([`DroppedColumns`], `jacobian_drop_tolerance`): the track spreads a support point's load
+/// over a few metres and the entries are numbered along the track, so on the default
+/// interface 5.6% of the 2,136² entries are stored at 1e-7, and a pass reads 1 MB instead of
+/// the 18 MB of the whole matrix in f32, which the orchestrator streamed twice a soil step on
+/// the critical path (5% of both cores in a default passage's windows). The model's own error
+/// (the wheels' response it leaves out, a contraction of about 5e-5 a pass) is far larger than
+/// what the dropped entries change, and the fixed point is the same. The whole matrix, in
+/// f32, is what a study keeps ([`JacobianModel::save`]).
 #[derive(Debug, Clone)]
 pub struct Preconditioner {
     n: usize,
+    /// `(I - J0)⁻¹`, column-major, f32.
     inverse: Vec<f32>,
+    /// `(I - J0)⁻¹ - I` without the entries below the drop tolerance of their column's largest.
+    correction: DroppedColumns,
     /// Scratch for the residual of [`Preconditioner::apply`] (no allocation per pass).
     residual: Vec<f64>,
 }
@@ -36,34 +47,42 @@ impl PartialEq for Preconditioner {
 
 impl Preconditioner {
     /// From the Jacobian model `J0` (`n x n`, column-major, iterated entries) by faer's
-    /// partially pivoted LU (about a second for the default interface's 2,136 entries);
+    /// partially pivoted LU (about a second for the default interface's 2,136 entries), its
+    /// applied part without the entries below `drop_tolerance` of their column's largest;
     /// `None` when `I - J0` is singular to working precision.
-    pub fn from_jacobian(n: usize, j0: &[f64]) -> Option<Self> {
+    pub fn from_jacobian(n: usize, j0: &[f64], drop_tolerance: f64) -> Option<Self> {
         assert_eq!(j0.len(), n * n, "a square Jacobian");
         let a = faer::Mat::<f64>::from_fn(n, n, |i, j| if i == j { 1.0 } else { 0.0 } - j0[i + n * j]);
         let inv = a.partial_piv_lu().inverse();
         let inverse: Vec<f32> = (0..n).flat_map(|j| (0..n).map(move |i| (i, j))).map(|(i, j)| inv[(i, j)] as f32).collect();
-        inverse.iter().all(|v| v.is_finite()).then_some(Preconditioner { n, inverse, residual: vec![0.0; n] })
+        inverse.iter().all(|v| v.is_finite()).then(|| Self::from_inverse(n, inverse, drop_tolerance))
+    }
+
+    fn from_inverse(n: usize, inverse: Vec<f32>, drop_tolerance: f64) -> Self {
+        let correction: Vec<f64> = inverse.iter().enumerate().map(|(k, &v)| f64::from(v) - if k % n == k / n { 1.0 } else { 0.0 }).collect();
+        let correction = DroppedColumns::new(&correction, n, drop_tolerance);
+        Preconditioner { n, inverse, correction, residual: vec![0.0; n] }
     }
 
     pub fn len(&self) -> usize {
         self.n
     }
 
-    /// The preconditioned image `x + (I - J0)⁻¹ (x_tilde - x)`, in place of `x_tilde`.
+    /// The fraction of `(I - J0)⁻¹ - I`'s entries a pass reads.
+    pub fn kept_fraction(&self) -> f64 {
+        self.correction.kept_fraction()
+    }
+
+    /// The preconditioned image `x + (I - J0)⁻¹ (x_tilde - x)`, in place of `x_tilde`: the
+    /// image itself plus `((I - J0)⁻¹ - I) (x_tilde - x)`.
     pub fn apply(&mut self, x: &[f64], x_tilde: &mut [f64]) {
-        let n = self.n;
-        debug_assert_eq!((x.len(), x_tilde.len()), (n, n));
+        debug_assert_eq!((x.len(), x_tilde.len()), (self.n, self.n));
         for ((r, b), a) in self.residual.iter_mut().zip(x_tilde.iter()).zip(x) {
             *r = b - a;
         }
-        x_tilde.copy_from_slice(x);
-        // Column by column: x_tilde += inverse * r.
-        for (column, rj) in self.inverse.chunks_exact(n).zip(&self.residual) {
-            if *rj != 0.0 {
-                for (o, a) in x_tilde.iter_mut().zip(column) {
-                    *o += f64::from(*a) * rj;
-                }
+        for (j, &rj) in self.residual.iter().enumerate() {
+            if rj != 0.0 {
+                self.correction.add_scaled(j, rj, x_tilde);
             }
         }
     }
@@ -115,9 +134,10 @@ impl JacobianModel {
         self.voids = voids;
     }
 
-    pub fn preconditioner(&self) -> Option<Preconditioner> {
+    /// The model's preconditioner ([`Preconditioner::from_jacobian`]).
+    pub fn preconditioner(&self, drop_tolerance: f64) -> Option<Preconditioner> {
         let j0: Vec<f64> = self.j0.iter().map(|&v| f64::from(v)).collect();
-        Preconditioner::from_jacobian(self.n, &j0)
+        Preconditioner::from_jacobian(self.n, &j0, drop_tolerance)
     }
 
     /// The iterated entries (their x along the track, m, in `entry_x`; NaN: unknown, always
@@ -144,9 +164,10 @@ impl JacobianModel {
 
     const MAGIC: &[u8; 8] = b"TTTZPCv3";
 
-    /// The model and its preconditioner kept in `path` under `key` with `n` entries; None
-    /// otherwise (no file, another interface, a damaged file: the caller probes again).
-    pub fn load(path: &Path, key: u64, n: usize) -> Option<(Self, Preconditioner)> {
+    /// The model and its preconditioner (applied without the entries below `drop_tolerance`)
+    /// kept in `path` under `key` with `n` entries; None otherwise (no file, another
+    /// interface, a damaged file: the caller probes again).
+    pub fn load(path: &Path, key: u64, n: usize, drop_tolerance: f64) -> Option<(Self, Preconditioner)> {
         let mut bytes = Vec::new();
         std::fs::File::open(path).ok()?.read_to_end(&mut bytes).ok()?;
         let word = |at: usize| bytes.get(at..at + 8).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")));
@@ -163,7 +184,7 @@ impl JacobianModel {
         let single = |b: &[u8]| b.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect::<Vec<f32>>();
         let j0 = single(&bytes[header..header + 4 * n * n]);
         let inverse = single(&bytes[header + 4 * n * n..]);
-        Some((JacobianModel { n, j0, voids }, Preconditioner { n, inverse, residual: vec![0.0; n] }))
+        Some((JacobianModel { n, j0, voids }, Preconditioner::from_inverse(n, inverse, drop_tolerance)))
     }
 
     /// Keep the model and its preconditioner in `path` under `key` (written to a temporary
@@ -210,7 +231,7 @@ mod tests {
         // The fixed point, (I - A) x = b.
         let exact = (DMatrix::identity(n, n) - &a).lu().solve(&nalgebra::DVector::from_vec(b.clone())).unwrap();
         let x0 = vec![0.3; n];
-        let mut p = Preconditioner::from_jacobian(n, &column_major(&a)).unwrap();
+        let mut p = Preconditioner::from_jacobian(n, &column_major(&a), 0.0).unwrap();
         let mut g = h(&x0);
         p.apply(&x0, &mut g);
         for i in 0..n {
@@ -220,7 +241,7 @@ mod tests {
         // A model 10% off: the preconditioned fixed-point iteration contracts by the spectral
         // radius of (I - 0.9 A)⁻¹ 0.1 A, 0.16, where plain iteration contracts by A's, 0.66.
         let model = &a * 0.9;
-        let mut p = Preconditioner::from_jacobian(n, &column_major(&model)).unwrap();
+        let mut p = Preconditioner::from_jacobian(n, &column_major(&model), 0.0).unwrap();
         let err = |x: &[f64]| (0..n).map(|i| (x[i] - exact[i]).powi(2)).sum::<f64>().sqrt();
         let (mut x, mut plain) = (x0.clone(), x0.clone());
         for _ in 0..6 {
@@ -232,7 +253,44 @@ mod tests {
         assert!(err(&x) < 1e-4 * err(&x0), "preconditioned: {:e}", err(&x));
         assert!(err(&plain) > 1e-2 * err(&x0), "plain iteration is slower: {:e}", err(&plain));
         // I - J0 singular: no preconditioner.
-        assert!(Preconditioner::from_jacobian(n, &column_major(&DMatrix::identity(n, n))).is_none());
+        assert!(Preconditioner::from_jacobian(n, &column_major(&DMatrix::identity(n, n)), 0.0).is_none());
+    }
+
+    /// A model whose entries decay along the interface (as the track's do: a support point's
+    /// load spreads over a few metres): `(I - J0)⁻¹ - I` without the entries below 1e-7 of
+    /// their column's largest keeps a small part of the matrix, each preconditioned image is
+    /// within what the dropped entries can change of the whole matrix's, and the iteration
+    /// reaches the same fixed point in the same number of steps.
+    #[test]
+    fn the_dropped_preconditioner_keeps_the_images_and_the_fixed_point() {
+        let n = 200;
+        // A banded, decaying model and a map that differs from it by 5% (the wheels' part).
+        let a = DMatrix::from_fn(n, n, |i, j| 0.45 * (-((i as f64) - (j as f64)).abs() / 1.5).exp() * if (i + j) % 3 == 0 { -0.6 } else { 1.0 } / 3.0);
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.07).sin() + 0.2).collect();
+        let h = |x: &[f64]| -> Vec<f64> { (0..n).map(|i| b[i] + 1.05 * (0..n).map(|j| a[(i, j)] * x[j]).sum::<f64>()).collect() };
+        let exact = (DMatrix::identity(n, n) - &a * 1.05).lu().solve(&nalgebra::DVector::from_vec(b.clone())).unwrap();
+        let mut whole = Preconditioner::from_jacobian(n, &column_major(&a), 0.0).unwrap();
+        let mut dropped = Preconditioner::from_jacobian(n, &column_major(&a), 1e-7).unwrap();
+        assert_eq!(whole.kept_fraction(), 1.0);
+        assert!(dropped.kept_fraction() < 0.4, "kept {}", dropped.kept_fraction());
+        let (mut xw, mut xd) = (vec![0.0; n], vec![0.0; n]);
+        let norm = |v: &[f64]| v.iter().map(|e| e * e).sum::<f64>().sqrt();
+        for step in 0..8 {
+            let (mut gw, mut gd) = (h(&xw), h(&xd));
+            let residual: Vec<f64> = gd.iter().zip(&xd).map(|(g, x)| g - x).collect();
+            let mut gd_whole = gd.clone();
+            whole.apply(&xd, &mut gd_whole);
+            dropped.apply(&xd, &mut gd);
+            whole.apply(&xw, &mut gw);
+            // What the dropped entries can change: 1e-7 of a column's largest, summed over
+            // the residual (the columns' largest entries are below 1).
+            let bound = 1e-7 * residual.iter().map(|r| r.abs()).sum::<f64>() * (n as f64).sqrt() + 1e-15;
+            let diff: Vec<f64> = gd.iter().zip(&gd_whole).map(|(p, q)| p - q).collect();
+            assert!(norm(&diff) <= bound, "step {step}: {:e} against {bound:e}", norm(&diff));
+            (xw, xd) = (gw, gd);
+        }
+        let err = |x: &[f64]| (0..n).map(|i| (x[i] - exact[i]).powi(2)).sum::<f64>().sqrt() / exact.norm();
+        assert!(err(&xw) < 1e-10 && err(&xd) < 1e-10, "both reach the fixed point: {:e}, {:e}", err(&xw), err(&xd));
     }
 
     #[test]
@@ -242,15 +300,15 @@ mod tests {
         let path = dir.join("p.bin");
         let j0: Vec<f64> = (0..9).map(|k| k as f64 * 0.05 - 0.2).collect();
         let model = JacobianModel::new(3, &j0, vec![[1.5, -0.4], [2.0, 0.0]]);
-        let p = model.preconditioner().unwrap();
-        let exact = Preconditioner::from_jacobian(3, &j0).unwrap();
+        let p = model.preconditioner(1e-7).unwrap();
+        let exact = Preconditioner::from_jacobian(3, &j0, 1e-7).unwrap();
         assert!(p.inverse.iter().zip(&exact.inverse).all(|(a, b)| (a - b).abs() < 1e-6), "the single-precision model's preconditioner");
         model.save(&p, &path, 42).unwrap();
-        assert_eq!(JacobianModel::load(&path, 42, 3), Some((model.clone(), p)));
-        assert_eq!(JacobianModel::load(&path, 43, 3), None, "another key");
-        assert_eq!(JacobianModel::load(&path, 42, 4), None, "another size");
+        assert_eq!(JacobianModel::load(&path, 42, 3, 1e-7), Some((model.clone(), p)));
+        assert_eq!(JacobianModel::load(&path, 43, 3, 1e-7), None, "another key");
+        assert_eq!(JacobianModel::load(&path, 42, 4, 1e-7), None, "another size");
         std::fs::write(&path, b"TTTZPCv3 short").unwrap();
-        assert_eq!(JacobianModel::load(&path, 42, 3), None, "a damaged file");
+        assert_eq!(JacobianModel::load(&path, 42, 3, 1e-7), None, "a damaged file");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -272,6 +330,6 @@ mod tests {
         let mut m = model.clone();
         m.set_column(0, &[1.0; 6]);
         assert!(!m.column_is_zero(0) && m.column_is_zero(4));
-        assert_ne!(m.preconditioner(), model.preconditioner(), "the new column enters the preconditioner");
+        assert_ne!(m.preconditioner(0.0), model.preconditioner(0.0), "the new column enters the preconditioner");
     }
 }

@@ -36,7 +36,7 @@ use tttz_numerics::newmark::NewmarkCoefficients;
 use tttz_numerics::sparse::spring_removal::SpringRemoval;
 use tttz_numerics::sparse::{SparseError, SparseNewmark, State};
 
-use super::interface_columns::InterfaceColumns;
+use tttz_numerics::sparse::DroppedColumns;
 use super::SupportCoupling;
 
 /// Support points per blocked solve (bounds the scratch memory; all 244 of the default mesh in
@@ -72,7 +72,7 @@ pub struct Condensation {
     w: Vec<Vec<(usize, f64)>>,
     /// `Z_E = K_eff⁻¹ Eᵀ` in f32, its negligible rows dropped (`interface_drop_tolerance`);
     /// `Z_Eᵀ r` of the current state.
-    z: InterfaceColumns,
+    z: DroppedColumns,
     zr: Vec<f64>,
     /// The increment load `r = h - K_eff u₀` of the current state, when `valid`.
     r: Vec<f64>,
@@ -194,7 +194,7 @@ impl Condensation {
     /// of `Z_E`'s columns (each removed spring's weights over the interface nodes), and `S`,
     /// `G` formed anew (a few seconds at most on the default mesh against 10 s for a new setup). None if
     /// the parts do not fit. `Z_E` keeps its entries from `drop_tolerance` of each column's
-    /// largest up ([`InterfaceColumns`]).
+    /// largest up ([`DroppedColumns`]).
     pub fn of_system(p: CondensationParts, newmark: &mut SparseNewmark, supports: &[SupportCoupling], drop_tolerance: f64) -> Result<Option<(Self, InterfaceResponse)>, SparseError> {
         let n = newmark.dofs();
         if newmark.removed_springs().is_empty() {
@@ -231,8 +231,8 @@ impl Condensation {
     }
 
     /// `Z_E` without the entries below `tolerance` of their column's largest, and what that kept.
-    fn dropped<T: Copy + Into<f64>>(z: &[T], n: usize, tolerance: f64) -> InterfaceColumns {
-        let kept = InterfaceColumns::new(z, n, tolerance);
+    fn dropped<T: Copy + Into<f64>>(z: &[T], n: usize, tolerance: f64) -> DroppedColumns {
+        let kept = DroppedColumns::new(z, n, tolerance);
         tracing::info!(tolerance, kept = kept.kept_fraction(), "soil interface columns without their negligible rows");
         kept
     }
@@ -250,7 +250,7 @@ impl Condensation {
         ))
     }
 
-    /// The fraction of `Z_E`'s entries kept ([`InterfaceColumns`]).
+    /// The fraction of `Z_E`'s entries kept ([`DroppedColumns`]).
     pub fn kept_fraction(&self) -> f64 {
         self.z.kept_fraction()
     }

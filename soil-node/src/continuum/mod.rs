@@ -23,7 +23,6 @@ mod absorbing_boundary;
 mod assembly;
 pub mod condensation;
 mod core;
-pub mod interface_columns;
 pub mod mesh;
 mod plan;
 pub mod section;

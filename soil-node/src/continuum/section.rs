@@ -128,7 +128,7 @@ pub struct ContinuumSection {
     pub factor_drop_tolerance: f64,
     /// Drop the entries of `Z_E`'s columns (the interface condensation's step response to a
     /// unit load at each interface node) below this fraction of their column's largest
-    /// ([`super::interface_columns`]); 0 keeps them all. The columns decay fast away from
+    /// ([`tttz_numerics::sparse::dropped_columns`]); 0 keeps them all. The columns decay fast away from
     /// their node, for the reason the factor does: on the default mesh 1e-8 keeps 7.6% of
     /// `Z_E`, and the two passes over it per speculative step read a tenth of the memory
     /// (README "The default study (measured)": the default study's results and the soil's

@@ -1,17 +1,18 @@
-//! `Z_E`'s columns without their negligible rows (`[soil] interface_drop_tolerance`).
+//! Dense columns without their negligible rows: each column's entries below a tolerance times
+//! its largest magnitude dropped, the rest kept in f32 as runs of consecutive rows.
 //!
-//! A column of `Z_E = K_eff⁻¹ Eᵀ` is the step's displacement under a unit load at one
-//! interface node. The step matrix is dominated by its mass term (`1/(β dt²) M`), so the
-//! column decays fast with the distance from its node, as the factor does
-//! (`factor_drop_tolerance`). On the default mesh about 5% of `Z_E`'s entries are above
-//! 1e-8 of their column's largest; kept as runs of consecutive rows (the mesh numbers its
-//! nodes slice by slice along x, so a column's rows near its node are few runs), 7.6% of the
-//! entries are stored. The two passes over `Z_E` a speculative soil step makes (`Z_Eᵀ r` and `Z_E q`,
-//! [`super::condensation`]) then read a tenth of the memory.
+//! Why: two matrices the coupled passage streams once or twice per soil step decay fast away
+//! from their diagonal, in an order that numbers the unknowns along the track.
+//! - The soil's `Z_E = K_eff⁻¹ Eᵀ` (`[soil] interface_drop_tolerance`): a column is the step's
+//!   displacement under a unit load at one interface node, and the step matrix is dominated by
+//!   its mass term. About 5% of its entries on the default mesh are above 1e-8 of their
+//!   column's largest; as runs, 7.6% are stored.
+//! - The orchestrator's track-soil preconditioner `(I - J0)⁻¹ - I`
+//!   (`[coupling.track_soil] jacobian_drop_tolerance`): the track spreads a support point's
+//!   load over a few metres, so 5.6% of the default interface's entries are stored at 1e-7.
 //!
-//! What a dropped entry changes: `(Z_Eᵀ r)_c` by at most `τ max|Z_E[:, c]| Σ|r_i|` over the
-//! dropped rows, with `τ` the tolerance; the f32 entries kept already round by 6e-8 of
-//! themselves. Measured on the default study: README "The default study (measured)".
+//! What a dropped entry changes: `(Zᵀ r)_c` by at most `τ max|Z[:, c]| Σ|r_i|` over the dropped
+//! rows, with `τ` the tolerance; the f32 entries kept already round by 6e-8 of themselves.
 
 /// Rows between two kept entries of a column up to which they stay in one run: a run's start
 /// and length cost about as much as this many values read.
@@ -19,7 +20,7 @@ const RUN_GAP: usize = 32;
 
 /// Columns of `n` rows, each as runs of consecutive rows: the entries of a run in f32.
 #[derive(Debug, Clone)]
-pub struct InterfaceColumns {
+pub struct DroppedColumns {
     n: usize,
     /// Column `c`'s runs are `runs[run_start[c]..run_start[c + 1]]`, each `(first row, offset
     /// into values, length)`.
@@ -28,12 +29,12 @@ pub struct InterfaceColumns {
     values: Vec<f32>,
 }
 
-impl InterfaceColumns {
+impl DroppedColumns {
     /// The `n x cols` column-major `z` without each column's entries below `tolerance` times
     /// its largest magnitude; 0 keeps every entry (one run per column).
     pub fn new<T: Copy + Into<f64>>(z: &[T], n: usize, tolerance: f64) -> Self {
         let cols = if n == 0 { 0 } else { z.len() / n };
-        let mut out = InterfaceColumns { n, run_start: Vec::with_capacity(cols + 1), runs: Vec::new(), values: Vec::new() };
+        let mut out = DroppedColumns { n, run_start: Vec::with_capacity(cols + 1), runs: Vec::new(), values: Vec::new() };
         out.run_start.push(0);
         for c in 0..cols {
             let column = &z[c * n..(c + 1) * n];
@@ -85,7 +86,7 @@ impl InterfaceColumns {
         self.runs[self.run_start[c]..self.run_start[c + 1]].iter().map(|&(first, offset, len)| (first as usize, &self.values[offset as usize..(offset + len) as usize]))
     }
 
-    /// `Z[:, c]ᵀ r`, summed in f64.
+    /// `Z[:, c]ᵀ r`, summed in f64 (`r` of `n` rows).
     pub fn dot(&self, c: usize, r: &[f64]) -> f64 {
         self.runs_of(c).map(|(first, v)| dot_f32_f64(v, &r[first..first + v.len()])).sum()
     }
@@ -130,7 +131,7 @@ mod tests {
             z[n + i] = -2.0 * 10f64.powi(-(i as i32 - 60).abs());
         }
         z[n + 99] = 1e-3; // a far entry above the tolerance: a run of its own
-        let cols = InterfaceColumns::new(&z, n, 1e-4);
+        let cols = DroppedColumns::new(&z, n, 1e-4);
         assert_eq!(cols.columns(), 2);
         assert_eq!(cols.runs_of(0).map(|(f, v)| (f, v.len())).collect::<Vec<_>>(), vec![(0, 8)], "rows 0-7: 1e-4 of the largest is row 7");
         assert_eq!(cols.runs_of(1).map(|(f, v)| (f, v.len())).collect::<Vec<_>>(), vec![(56, 9), (99, 1)]);
@@ -144,7 +145,7 @@ mod tests {
         assert_eq!(out[60], -1.0);
         assert_eq!(out[99], (1e-3f32 as f64) * 0.5);
         assert_eq!(out[55], 0.0);
-        let dense = InterfaceColumns::new(&z, n, 0.0);
+        let dense = DroppedColumns::new(&z, n, 0.0);
         assert_eq!(dense.stored(), 2 * n, "tolerance 0 keeps every entry");
     }
 }

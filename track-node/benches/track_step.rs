@@ -2,7 +2,12 @@
 //! (224 m, 24 wheels of 3 cars at 70 kN, Robin exchange with the soil at rest): the beam
 //! track, plates over the transition (`plate_region = [0, 40]`, the default's) and plates everywhere, side
 //! by side (issue 17). Per step one trial with a fresh history load and two repeated trials
-//! (the contact and track-soil iterations), then commit. Prints figures; asserts nothing.
+//! (the contact and track-soil iterations), then commit. Then the default's plate track under
+//! a spatial train's loads (lateral forces and roll moments too), driven as the orchestrator
+//! drives it (windows of 6 steps, three passes over each, three trials a step with other
+//! forces, as the contact's iterates are), with the rails' receptance (`receptance =
+//! true`, the default: the repeated trials answered by it, vertically and laterally) and
+//! without. Prints figures; asserts nothing.
 //!
 //! Run: `cargo bench -p track-node --bench track_step` (`TTTZ_BENCH_STEPS`, default 2000;
 //! `TTTZ_BENCH_VARIANT=plate-region` runs one variant, e.g. under `perf record`).
@@ -11,7 +16,7 @@ use std::time::Instant;
 
 use track_node::slab_track::SlabTrack;
 use tttz_node::Solver;
-use tttz_protocol::ports::{WHEEL_POSITION, WHEEL_RAIL_FORCE};
+use tttz_protocol::ports::{WHEEL_POSITION, WHEEL_RAIL_FORCE, WHEEL_RAIL_LATERAL_FORCE};
 use tttz_protocol::{PortSpec, Setup};
 
 const DT: f64 = 2.0e-4;
@@ -72,5 +77,61 @@ fn main() {
         let per_trial = started.elapsed().as_secs_f64() / (3 * steps) as f64 * 1e6;
         let b = *beam.get_or_insert(per_trial);
         println!("{label:<14} {dofs:>8} {ns:>9} {nnz:>12} {:>12} {per_trial:>12.1} {:>12.3}", envelope.map_or("-".into(), |e| e.to_string()), per_trial / b);
+    }
+
+    // The spatial train's loads on the default's plate track, with the receptance and without.
+    println!("{:<28} {:>12} {:>12}", "spatial loads, plate-region", "µs / trial", "vs without");
+    let mut without = None;
+    for receptance in [false, true] {
+        let setup = Setup {
+            dt: DT,
+            dt_r: DT,
+            n_tm: 6,
+            duration: steps as f64 * DT,
+            model: "slab_track".into(),
+            section: format!("{base}elements = \"plate\"\nplate_region = [0.0, 40.0]\nreceptance = {receptance}\n"),
+            interfaces: interfaces.into(),
+            upstream: vec![PortSpec::new(WHEEL_RAIL_FORCE, nw), PortSpec::new(WHEEL_POSITION, nw), PortSpec::new(WHEEL_RAIL_LATERAL_FORCE, nw)],
+        };
+        let mut track = SlabTrack::new(&setup, false).expect("the default track");
+        let (_, ns) = track.size();
+        let mut input = vec![0.0; 4 * nw + ns];
+        let mut output = vec![0.0; 4 * nw + 2 * ns];
+        // As the orchestrator drives it: windows of N_TM = 6 steps, three track-soil passes over
+        // each (the track rolled back between them), three contact iterates a step.
+        let started = Instant::now();
+        let windows = steps / 6;
+        for window in 0..windows {
+            for pass in 0..3 {
+                if pass > 0 {
+                    track.rollback();
+                }
+                for j in 1..=6 {
+                    let t = (window * 6 + j) as f64 * DT;
+                    for k in 0..3 {
+                        let f = 1.0 + 1e-3 * (k + pass) as f64;
+                        for (i, &x0) in wheelsets.iter().enumerate() {
+                            for side in 0..2 {
+                                let w = 2 * i + side;
+                                let sign = if side == 0 { 1.0 } else { -1.0 };
+                                input[w] = 7.0e4 * f;
+                                input[nw + w] = x0 + SPEED * t;
+                                input[2 * nw + w] = sign * 5.0e3 * f;
+                                input[3 * nw + w] = sign * 2.0e2 * f;
+                            }
+                        }
+                        track.trial(t, DT, &input, &mut output).expect("a trial");
+                    }
+                    if j < 6 {
+                        track.accept().expect("accept");
+                    }
+                }
+            }
+            track.commit().expect("commit");
+        }
+        let steps = windows * 6 * 3;
+        let per_trial = started.elapsed().as_secs_f64() / (3 * steps) as f64 * 1e6;
+        let w = *without.get_or_insert(per_trial);
+        println!("{:<28} {per_trial:>12.1} {:>12.3}", format!("receptance = {receptance}"), per_trial / w);
     }
 }

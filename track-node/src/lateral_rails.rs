@@ -165,10 +165,23 @@ impl LateralRails {
         }
     }
 
+    /// The loads of a wheel on `rail` at `x` ([`LateralRails::add_wheel_load`]) as
+    /// `(DOF, load)` (none off the rails).
+    pub fn wheel_load(&self, rail: usize, x: f64, lateral: f64, moment: f64) -> Vec<(usize, f64)> {
+        let Some((wv, wt)) = weights(&self.xs, self.first[rail], x) else { return Vec::new() };
+        wv.into_iter().map(|(i, w)| (i, lateral * w)).chain(wt.into_iter().map(|(i, w)| (i, (moment + self.head_lever * lateral) * w))).collect()
+    }
+
     /// The lateral displacement of the top of the head of `rail` at `x` in `u` (0 off the rails).
     pub fn head(&self, rail: usize, x: f64, u: &[f64]) -> f64 {
         let Some((wv, wt)) = weights(&self.xs, self.first[rail], x) else { return 0.0 };
         wv.iter().map(|(i, w)| w * u[*i]).sum::<f64>() + self.head_lever * wt.iter().map(|(i, w)| w * u[*i]).sum::<f64>()
+    }
+
+    /// The weights of [`LateralRails::head`] over the DOFs.
+    pub fn head_weights(&self, rail: usize, x: f64) -> Vec<(usize, f64)> {
+        let Some((wv, wt)) = weights(&self.xs, self.first[rail], x) else { return Vec::new() };
+        wv.into_iter().chain(wt.into_iter().map(|(i, w)| (i, self.head_lever * w))).collect()
     }
 
     /// One step (or, `dt = 0`, the static equilibrium) under `load`, with the history load of

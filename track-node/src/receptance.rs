@@ -18,8 +18,15 @@
 //! (`M / (beta dt²)`), so a unit load's response dies out within a few metres of the rail.
 //! The trial whose forces the contact accepts is then solved in full once, to give the state
 //! its exact value ([`crate::slab_track`]).
+//!
+//! The lateral rails (a spatial train's lateral forces and roll moments) take the same
+//! superposition in [`LateralReceptance`]: their system has no soil input, so every trial of a
+//! step after its first differs from it only by those loads. Their columns are kept over the
+//! whole lateral state (a few metres of one rail), so the accepted trial's state is the solved
+//! one plus the columns' sum, without a solve: each contact iteration after a step's first
+//! solved the lateral rails in full before (a quarter of a spatial trial's track time).
 
-use tttz_numerics::sparse::SparseNewmark;
+use tttz_numerics::sparse::{SparseNewmark, State};
 
 use crate::assembly::SupportPoint;
 use crate::mesh::Beam;
@@ -155,5 +162,92 @@ impl Receptance {
             track_v[s] += vpd * support_delta[s];
         }
         self.delta = delta;
+    }
+}
+
+/// The lateral rails' columns `K_eff⁻¹ e_d` over their whole state, for the DOFs the wheels
+/// load, each kept as the run of DOFs from its first to its last entry above [`DROP`] of its
+/// largest (the lateral DOFs are numbered node by node along each rail, and the step matrix is
+/// mass-dominated, so a column is a few metres of one rail).
+pub struct LateralReceptance {
+    /// Per lateral DOF: its column's first DOF and values, once solved.
+    columns: Vec<Option<(usize, Vec<f64>)>>,
+    /// Newmark's `du1 -> da1` (`1 / (beta dt²)`) and `du1 -> dv1` of the factorised step, 1/s², 1/s.
+    acceleration_per_displacement: f64,
+    velocity_per_displacement: f64,
+    solved: usize,
+}
+
+impl LateralReceptance {
+    pub fn new(newmark: &SparseNewmark) -> Self {
+        let k = newmark.coefficients();
+        LateralReceptance { columns: (0..newmark.dofs()).map(|_| None).collect(), acceleration_per_displacement: k.c0, velocity_per_displacement: k.velocity_per_displacement(), solved: 0 }
+    }
+
+    /// Columns solved so far (one lateral solve each).
+    pub fn solved(&self) -> usize {
+        self.solved
+    }
+
+    /// Entries kept in the columns solved so far.
+    pub fn entries(&self) -> usize {
+        self.columns.iter().flatten().map(|c| c.1.len()).sum()
+    }
+
+    pub fn velocity_per_displacement(&self) -> f64 {
+        self.velocity_per_displacement
+    }
+
+    /// The column of `dof`, solved if it is not yet.
+    fn column(&mut self, dof: usize, newmark: &mut SparseNewmark) -> &(usize, Vec<f64>) {
+        if self.columns[dof].is_none() {
+            let mut e = vec![0.0; newmark.dofs()];
+            e[dof] = 1.0;
+            newmark.solve_effective(&mut e);
+            let largest = e.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let kept = |v: &f64| v.abs() > DROP * largest;
+            let first = e.iter().position(kept).unwrap_or(dof);
+            let end = e.iter().rposition(kept).map_or(first, |i| i + 1);
+            self.columns[dof] = Some((first, e[first..end].to_vec()));
+            self.solved += 1;
+        }
+        self.columns[dof].as_ref().expect("just solved")
+    }
+
+    /// The change of the displacement read by the weights `at` (`(DOF, weight)`) that the load
+    /// change `load` (`(DOF, N or N m)`) makes within the step.
+    pub fn displacement_change(&mut self, newmark: &mut SparseNewmark, load: &[(usize, f64)], at: &[(usize, f64)]) -> f64 {
+        let (Some(lo), Some(hi)) = (at.iter().map(|a| a.0).min(), at.iter().map(|a| a.0).max()) else { return 0.0 };
+        let mut change = 0.0;
+        for &(dof, f) in load {
+            let (first, values) = self.column(dof, newmark);
+            // Most wheels are metres from most loads: their columns do not reach them.
+            if hi < *first || lo >= first + values.len() {
+                continue;
+            }
+            for &(i, w) in at {
+                if let Some(g) = i.checked_sub(*first).and_then(|k| values.get(k)) {
+                    change += f * w * g;
+                }
+            }
+        }
+        change
+    }
+
+    /// Add to the step's trial `state` the change the load change `load` makes: the
+    /// displacement's, and the velocity's and acceleration's, which Newmark's update makes
+    /// affine in it.
+    pub fn add_to_state(&mut self, newmark: &mut SparseNewmark, load: &[(usize, f64)], state: &mut State) {
+        let (ca, cv) = (self.acceleration_per_displacement, self.velocity_per_displacement);
+        for &(dof, f) in load {
+            let (first, values) = self.column(dof, newmark);
+            let range = *first..*first + values.len();
+            for (((u, v), a), g) in state.u[range.clone()].iter_mut().zip(&mut state.v[range.clone()]).zip(&mut state.a[range]).zip(values) {
+                let du = f * g;
+                *u += du;
+                *v += cv * du;
+                *a += ca * du;
+            }
+        }
     }
 }

@@ -20,7 +20,7 @@ use tttz_protocol::{CheckReport, NodeInfo, PortSpec, Setup, StudyReply, StudyReq
 
 use crate::assembly::{assemble, SupportPoint};
 use crate::lateral_rails::LateralRails;
-use crate::receptance::Receptance;
+use crate::receptance::{LateralReceptance, Receptance};
 use crate::rest_on_settlement::RestingTrack;
 use crate::mesh::TrackMesh;
 use crate::section::SlabTrackSection;
@@ -85,6 +85,38 @@ struct Lateral {
     load: Vec<f64>,
     /// The current state's inertia and damping load, valid with the vertical one's.
     history_load: Vec<f64>,
+    /// With `track.receptance`: the lateral rails' receptance, the step's last solved lateral
+    /// trial, and the load change of a later trial answered from it (added to the state when
+    /// accepted).
+    receptance: Option<LateralReceptance>,
+    solved: Option<SolvedLateral>,
+    unsolved: Option<Vec<(usize, f64)>>,
+    /// Lateral trials answered by the receptance.
+    answered: usize,
+}
+
+/// A lateral trial of the current step that was solved: its step, the wheels' positions and
+/// lateral loads (forces, then roll moments), and its outputs.
+struct SolvedLateral {
+    dt: f64,
+    positions: Vec<f64>,
+    loads: Vec<f64>,
+    output: Vec<f64>,
+}
+
+impl Lateral {
+    /// Forget the step's solved trial (the current state changed) and what was answered from it.
+    fn forget(&mut self) {
+        self.solved = None;
+        self.unsolved = None;
+    }
+
+    /// Put the load change of the trial the receptance answered into the trial state.
+    fn settle_unsolved(&mut self) {
+        if let (Some(load), Some(r)) = (self.unsolved.take(), self.receptance.as_mut()) {
+            r.add_to_state(&mut self.rails.newmark, &load, self.history.trial_mut());
+        }
+    }
 }
 
 /// Length of the output vector.
@@ -100,6 +132,10 @@ fn dot(w: &[(usize, f64)], u: &[f64]) -> f64 {
 /// (0.2 ms steps) its first 0.12 s kept 277,526 entries in 860 columns, 323 a column (the
 /// response to a unit load dies out within a few metres, `crate::receptance::DROP`).
 const RECEPTANCE_ENTRIES: usize = 1000;
+
+/// Entries a lateral receptance column keeps at most, for the memory estimate: on the default
+/// track its first 0.15 s kept 143,134 entries in 1,482 columns, 97 a column.
+const LATERAL_RECEPTANCE_ENTRIES: usize = 300;
 
 /// The checked plan of a track: what `Check` and `Setup` both build and refuse.
 struct Plan {
@@ -143,12 +179,16 @@ impl Plan {
     /// for the 2,244- and 7,220-DOF tracks of the `quick` and `default` scenarios), the records
     /// of every step.
     /// With `receptance`, its columns: one per rail DOF, each at most [`RECEPTANCE_ENTRIES`]
-    /// entries of 12 bytes.
+    /// entries of 12 bytes, and with a spatial train one per lateral DOF, each at most
+    /// [`LATERAL_RECEPTANCE_ENTRIES`] of 8.
     fn memory_bytes(&self, setup: &Setup) -> u64 {
         let n = self.mesh.dofs as f64;
         let steps = if setup.dt > 0.0 { setup.duration / setup.dt + 1.0 } else { 1.0 };
         let rail_dofs: usize = self.mesh.rails.iter().map(|r| r.xs.len() * r.dofs_per_node).sum();
         let receptance = if self.section.receptance && setup.dt > 0.0 { 12 * rail_dofs * (rail_dofs + self.assembled.supports.len()).min(RECEPTANCE_ENTRIES) } else { 0 };
+        // The lateral rails' columns, whole runs of f64.
+        let lateral_dofs = if self.lateral { LateralRails::dofs_of(&self.mesh) } else { 0 };
+        let receptance = receptance + if self.section.receptance && setup.dt > 0.0 { 8 * lateral_dofs * lateral_dofs.min(LATERAL_RECEPTANCE_ENTRIES) } else { 0 };
         (11.0e3 * n + 18.0e6 + 8.0 * steps * (4 * self.section.monitors.len() + 1) as f64) as u64 + receptance as u64 + tttz_node::section::PROCESS_BYTES
     }
 }
@@ -210,7 +250,8 @@ impl SlabTrack {
         let lateral = if lateral {
             let rails = LateralRails::new(&section, &mesh, setup.dt)?;
             let n = rails.dofs;
-            Some(Lateral { history: History::new(rails.zeros(), vec![], vec![]), rails, load: vec![0.0; n], history_load: vec![0.0; n] })
+            let receptance = (section.receptance && setup.dt > 0.0).then(|| LateralReceptance::new(&rails.newmark));
+            Some(Lateral { history: History::new(rails.zeros(), vec![], vec![]), rails, load: vec![0.0; n], history_load: vec![0.0; n], receptance, solved: None, unsolved: None, answered: 0 })
         } else {
             None
         };
@@ -369,13 +410,36 @@ impl SlabTrack {
     }
 
     /// The lateral rails' trial under the wheels' lateral forces and roll moments (nothing
-    /// without a spatial train); `fresh_history`: the step's first trial from this state.
+    /// without a spatial train); `fresh_history`: the step's first trial from this state. With
+    /// the receptance, a trial at the positions of the step's last solved one is answered
+    /// from it ([`LateralReceptance`]).
     fn lateral_trial(&mut self, t: f64, dt: f64, input: &[f64], output: &mut [f64], fresh_history: bool) -> Result<(), SolverError> {
         let nw = self.n_wheels;
         let Some(l) = &mut self.lateral else { return Ok(()) };
         let positions = &input[nw..2 * nw];
         let lateral_in = &input[2 * nw..4 * nw];
         let lateral_out = &mut output[2 * nw..4 * nw];
+        if let (Some(r), Some(solved)) = (&mut l.receptance, &l.solved) {
+            if !fresh_history && solved.dt == dt && solved.positions == positions {
+                let mut load = Vec::new();
+                for (i, &x) in positions.iter().enumerate() {
+                    let (lateral, moment) = (lateral_in[i] - solved.loads[i], lateral_in[nw + i] - solved.loads[nw + i]);
+                    if lateral != 0.0 || moment != 0.0 {
+                        load.extend(l.rails.wheel_load(i % 2, x, lateral, moment));
+                    }
+                }
+                let vpd = r.velocity_per_displacement();
+                for (i, &x) in positions.iter().enumerate() {
+                    let head = l.rails.head_weights(i % 2, x);
+                    let du = r.displacement_change(&mut l.rails.newmark, &load, &head);
+                    lateral_out[i] = solved.output[i] + du;
+                    lateral_out[nw + i] = solved.output[nw + i] + vpd * du;
+                }
+                l.unsolved = Some(load);
+                l.answered += 1;
+                return Ok(());
+            }
+        }
         l.load.iter_mut().for_each(|f| *f = 0.0);
         for (i, &x) in positions.iter().enumerate() {
             l.rails.add_wheel_load(i % 2, x, lateral_in[i], lateral_in[nw + i], &mut l.load);
@@ -392,6 +456,8 @@ impl SlabTrack {
             lateral_out[i] = l.rails.head(i % 2, x, &s.u);
             lateral_out[nw + i] = l.rails.head(i % 2, x, &s.v);
         }
+        l.unsolved = None;
+        l.solved = (l.receptance.is_some() && dt != 0.0).then(|| SolvedLateral { dt, positions: positions.to_vec(), loads: lateral_in.to_vec(), output: lateral_out.to_vec() });
         Ok(())
     }
 
@@ -481,6 +547,8 @@ impl Solver for SlabTrack {
         self.history_load_valid = false;
         self.solved = None;
         if let Some(l) = &mut self.lateral {
+            l.settle_unsolved();
+            l.forget();
             l.history.accept()?;
         }
         self.history.accept()
@@ -490,6 +558,8 @@ impl Solver for SlabTrack {
         self.history_load_valid = false;
         self.solved = None;
         if let Some(l) = &mut self.lateral {
+            l.settle_unsolved();
+            l.forget();
             l.history.commit()?;
         }
         self.history.commit()
@@ -499,6 +569,7 @@ impl Solver for SlabTrack {
         self.solved = None;
         self.unsolved = None;
         if let Some(l) = &mut self.lateral {
+            l.forget();
             l.history.rollback();
         }
         self.history.rollback()
@@ -514,7 +585,10 @@ impl Solver for SlabTrack {
         let ((vertical, lateral), _): ((Vec<u8>, Option<Vec<u8>>), usize) =
             bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| SolverError::Checkpoint { what: "track", reason: format!("cannot be read: {e}") })?;
         match (&mut self.lateral, lateral) {
-            (Some(l), Some(bytes)) => l.history.restore(&bytes)?,
+            (Some(l), Some(bytes)) => {
+                l.forget();
+                l.history.restore(&bytes)?
+            }
             (None, None) => {}
             _ => return Err(SolverError::Checkpoint { what: "track", reason: "the checkpoint's lateral rails do not match the track's".into() }),
         }
@@ -522,7 +596,8 @@ impl Solver for SlabTrack {
     }
     fn records(&mut self) -> tttz_protocol::Records {
         if let Some(r) = &self.receptance {
-            tracing::info!(answered = self.receptance_trials, solved_again = self.resolved_steps, columns = r.solved(), entries = r.entries(), "track trials answered by the rails' receptance");
+            let (lateral_answered, lateral_columns, lateral_entries) = self.lateral.as_ref().map_or((0, 0, 0), |l| (l.answered, l.receptance.as_ref().map_or(0, |r| r.solved()), l.receptance.as_ref().map_or(0, |r| r.entries())));
+            tracing::info!(answered = self.receptance_trials, solved_again = self.resolved_steps, columns = r.solved(), entries = r.entries(), lateral_answered, lateral_columns, lateral_entries, "track trials answered by the rails' receptance");
         }
         self.history.records()
     }
@@ -714,15 +789,33 @@ mod tests {
                     worst = worst.max((x - y).abs() / scale);
                     assert!((x - y).abs() <= 1e-12 * scale, "step {step}, iterate {k}, output {i}: {x:e} against {y:e}");
                 }
+                // The lateral outputs (rail heads' lateral displacement, then velocity), against
+                // their own size.
+                for port in [8..12, 12..16] {
+                    let scale = b[port.clone()].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    for i in port {
+                        assert!((a[i] - b[i]).abs() <= 1e-11 * scale, "step {step}, iterate {k}, lateral output {i}: {:e} against {:e}", a[i], b[i]);
+                    }
+                }
             }
             fast.accept().unwrap();
             solving.accept().unwrap();
             let (u, v) = (&fast.history.current().u, &solving.history.current().u);
             assert!(u.iter().zip(v).all(|(x, y)| x == y), "step {step}: the accepted state is the solved one");
+            // The lateral rails' accepted state is the solved one plus the columns' sum.
+            let (a, b) = (fast.lateral.as_ref().unwrap().history.current(), solving.lateral.as_ref().unwrap().history.current());
+            for (name, x, y) in [("u", &a.u, &b.u), ("v", &a.v, &b.v), ("a", &a.a, &b.a)] {
+                let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let diff = x.iter().zip(y).fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+                assert!(scale > 0.0 && diff <= 1e-12 * scale, "step {step}: lateral {name} {diff:e} of {scale:e}");
+            }
         }
         let (answered, resolved, columns, entries) = fast.receptance_counts();
-        println!("receptance: {answered} trials answered, {resolved} steps solved again, {columns} columns, {entries} entries kept; worst output difference {worst:e} of the largest");
+        let lateral = fast.lateral.as_ref().unwrap();
+        let (lateral_answered, lateral_columns) = (lateral.answered, lateral.receptance.as_ref().unwrap().solved());
+        println!("receptance: {answered} trials answered, {resolved} steps solved again, {columns} columns, {entries} entries kept; lateral: {lateral_answered} answered, {lateral_columns} columns; worst output difference {worst:e} of the largest");
         assert_eq!((answered, resolved), (4, 2));
+        assert_eq!(lateral_answered, 4, "the lateral rails' later trials of each step are answered too");
         assert!(columns > 0 && columns <= 16, "{columns} columns for 4 wheels on 2 elements' 8 DOFs each, two positions");
     }
 

@@ -16,8 +16,8 @@ pub const CHAINS_SCENARIO: &str = include_str!("../scenarios/chains.toml");
 
 /// Built-in scenarios by name: `orchestrator run NAME`, `orchestrator default-scenario NAME`.
 pub const BUILT_IN: [(&str, &str, &str); 6] = [
-    ("default", DEFAULT_SCENARIO, "the paper's study: jump steps of 3 CRH2 cars over the bridge-embankment transition zone (3D soil) until 6.4 million load cycles (about 70 min)"),
-    ("quick", include_str!("../scenarios/quick.toml"), "a first look at the study: 1 car, coarse 3D soil, 100,000 load cycles (about 2 min)"),
+    ("default", DEFAULT_SCENARIO, "the paper's study: jump steps of 3 CRH2 cars over the bridge-embankment transition zone (3D soil) until 6.4 million load cycles (about 25 min on 2 cores)"),
+    ("quick", include_str!("../scenarios/quick.toml"), "a first look at the study: 1 car, coarse 3D soil, 100,000 load cycles (about 1 min)"),
     ("chains", CHAINS_SCENARIO, "coupling verification: three mass-spring-damper chains, checked against a monolithic solve"),
     ("track-winkler", include_str!("../scenarios/track-winkler.toml"), "3 CRH2 cars on CRTS III slab track on a Winkler soil, first 0.1 s"),
     ("track-continuum", include_str!("../scenarios/track-continuum.toml"), "3 CRH2 cars on CRTS III slab track on the 3D transition zone, first 0.01 s"),

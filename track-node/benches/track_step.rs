@@ -37,6 +37,8 @@ fn main() {
     let nw = 2 * wheelsets.len();
     let base = "x_start = -92.0\nlength = 224.0\nmonitors = [14.2, 31.7]\n";
     let interfaces = "support_stiffness_per_area = 1.0e9\nsupport_damping_per_area = 0.0\n";
+    // The track's setup for `steps` steps of `DT` with the section `section` under the wheel ports `upstream`.
+    let setup = |section: String, upstream: Vec<PortSpec>| Setup { dt: DT, dt_r: DT, n_tm: 6, duration: steps as f64 * DT, model: "slab_track".into(), section, interfaces: interfaces.into(), upstream };
     println!("== track node alone, {steps} steps of {DT} s, {nw} wheels, 3 trials a step");
     println!("{:<14} {:>8} {:>9} {:>12} {:>12} {:>12} {:>12}", "variant", "DOFs", "supports", "factor nnz", "envelope", "µs / trial", "vs beam");
     let mut beam = None;
@@ -44,16 +46,8 @@ fn main() {
         if std::env::var("TTTZ_BENCH_VARIANT").is_ok_and(|v| v != label) {
             continue;
         }
-        let setup = Setup {
-            dt: DT,
-            dt_r: DT,
-            n_tm: 6,
-            duration: steps as f64 * DT,
-            model: "slab_track".into(),
-            section: format!("{base}{elements}{}", std::env::var("TTTZ_BENCH_SECTION").unwrap_or_default().replace("\\n", "\n")),
-            interfaces: interfaces.into(),
-            upstream: vec![PortSpec::new(WHEEL_RAIL_FORCE, nw), PortSpec::new(WHEEL_POSITION, nw)],
-        };
+        let section = format!("{base}{elements}{}", std::env::var("TTTZ_BENCH_SECTION").unwrap_or_default().replace("\\n", "\n"));
+        let setup = setup(section, vec![PortSpec::new(WHEEL_RAIL_FORCE, nw), PortSpec::new(WHEEL_POSITION, nw)]);
         let mut track = SlabTrack::new(&setup, false).expect("the default track");
         let (dofs, ns) = track.size();
         let factor = track.newmark().effective_factor();
@@ -83,16 +77,8 @@ fn main() {
     println!("{:<28} {:>12} {:>12}", "spatial loads, plate-region", "µs / trial", "vs without");
     let mut without = None;
     for receptance in [false, true] {
-        let setup = Setup {
-            dt: DT,
-            dt_r: DT,
-            n_tm: 6,
-            duration: steps as f64 * DT,
-            model: "slab_track".into(),
-            section: format!("{base}elements = \"plate\"\nplate_region = [0.0, 40.0]\nreceptance = {receptance}\n"),
-            interfaces: interfaces.into(),
-            upstream: vec![PortSpec::new(WHEEL_RAIL_FORCE, nw), PortSpec::new(WHEEL_POSITION, nw), PortSpec::new(WHEEL_RAIL_LATERAL_FORCE, nw)],
-        };
+        let section = format!("{base}elements = \"plate\"\nplate_region = [0.0, 40.0]\nreceptance = {receptance}\n");
+        let setup = setup(section, vec![PortSpec::new(WHEEL_RAIL_FORCE, nw), PortSpec::new(WHEEL_POSITION, nw), PortSpec::new(WHEEL_RAIL_LATERAL_FORCE, nw)]);
         let mut track = SlabTrack::new(&setup, false).expect("the default track");
         let (_, ns) = track.size();
         let mut input = vec![0.0; 4 * nw + ns];
